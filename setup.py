@@ -1,0 +1,35 @@
+"""ament_python package definition for aeroelastic_ros."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "aeroelastic_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="aeroelastic_ros developers",
+    maintainer_email="aeroelastic-ros@example.com",
+    description="Real-time aeroelastic response and flutter of swept wings for ROS 2.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "aeroelastic-ros = aeroelastic_ros.cli:main",
+            "simulator = aeroelastic_ros.nodes.simulator:main",
+            "pulse_injector = aeroelastic_ros.nodes.pulse_injector:main",
+            "flutter_monitor = aeroelastic_ros.nodes.flutter_monitor:main",
+            "recorder = aeroelastic_ros.nodes.recorder:main",
+            "rerun_bridge = aeroelastic_ros.nodes.rerun_bridge:main",
+        ],
+    },
+)

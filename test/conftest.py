@@ -1,0 +1,29 @@
+"""Shared test set-up: every test session gets its own DDS domain on loopback only."""
+
+import os
+import sys
+
+import pytest
+
+# A private domain per pytest process: tests of other sessions on this host never see ours.
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONFIG = os.path.join(ROOT, "config")
+
+
+@pytest.fixture(scope="session")
+def config_dir():
+    return CONFIG
+
+
+@pytest.fixture
+def ros_env(tmp_path):
+    """Environment for child processes: same private domain, loopback only, logs in tmp."""
+    env = dict(os.environ)
+    env["ROS_LOG_DIR"] = str(tmp_path / "ros_log")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
