@@ -1,0 +1,111 @@
+"""ROS 2 parameter YAML files (``/**: ros__parameters:``) read as data, with line numbers.
+
+The wing parameters live in the ``/**`` section (every node sees them); node sections
+(``simulator:``, ``pulse_injector:`` ...) hold node parameters and are checked by their node.
+Errors name the file, the line and the offending key, before anything runs.
+"""
+
+from __future__ import annotations
+
+import yaml
+
+from .params import SPECS, Wing, make_wing
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be used; the message names file, line and key."""
+
+
+def _compose(path: str):
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f":{mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}{where}: broken YAML: {getattr(e, 'problem', e)}") from None
+    return root, data
+
+
+def _lines(node) -> dict:
+    """{key: line} for a mapping node."""
+    if not isinstance(node, yaml.MappingNode):
+        return {}
+    return {k.value: k.start_mark.line + 1 for k, _ in node.value}
+
+
+def _child(node, key):
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            if k.value == key:
+                return v
+    return None
+
+
+def read_sections(path: str) -> tuple[dict, dict]:
+    """{section: {param: value}} and {section: {param: line}} of a ROS 2 params file."""
+    root, data = _compose(path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}:1: expected a mapping of node names to 'ros__parameters'")
+    sections, lines = {}, {}
+    top = _lines(root)
+    for name, body in data.items():
+        if not isinstance(body, dict) or set(body) != {"ros__parameters"}:
+            raise ConfigError(
+                f"{path}:{top.get(name, 1)}: section '{name}' must hold exactly 'ros__parameters'"
+            )
+        params = body["ros__parameters"]
+        if params is None:
+            params = {}
+        if not isinstance(params, dict):
+            raise ConfigError(f"{path}:{top.get(name, 1)}: '{name}.ros__parameters' is no mapping")
+        sections[name] = params
+        lines[name] = _lines(_child(_child(root, name), "ros__parameters"))
+    return sections, lines
+
+
+def wing_values(path: str) -> tuple[dict, dict]:
+    """The wing parameters of a file (its ``/**`` section) and their line numbers."""
+    sections, lines = read_sections(path)
+    if "/**" not in sections:
+        raise ConfigError(f"{path}:1: no '/**: ros__parameters:' section with the wing parameters")
+    return sections["/**"], lines["/**"]
+
+
+def load_wing(path: str, overrides: dict | None = None) -> Wing:
+    """The validated wing of a config file, with optional overrides (e.g. ``--set``)."""
+    values, lines = wing_values(path)
+    for key in values:
+        if key not in SPECS:
+            raise ConfigError(
+                f"{path}:{lines.get(key, 1)}: unknown parameter '{key}' in '/**' "
+                f"(wing parameters only; node parameters go in their node's section)"
+            )
+    merged = {**values, **(overrides or {})}
+    try:
+        return make_wing(merged)
+    except ValueError as e:
+        msg = str(e)
+        for key, line in lines.items():
+            if f"'{key}'" in msg and key not in (overrides or {}):
+                raise ConfigError(f"{path}:{line}: {msg}") from None
+        raise ConfigError(f"{path}: {msg}") from None
+
+
+def parse_set(items) -> dict:
+    """``NAME=VALUE`` strings to a dict, VALUE read as YAML scalar (numbers, words)."""
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise ValueError(f"--set '{item}': expected NAME=VALUE")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = yaml.safe_load(v)
+        except yaml.YAMLError:
+            raise ValueError(f"--set '{item}': value is not a scalar") from None
+    return out

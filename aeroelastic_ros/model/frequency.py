@@ -1,0 +1,35 @@
+"""Frequency-domain aerodynamic loads: the same strips with W → C(k) w (MODEL.md "Flutter").
+
+For harmonic or exponential motion q e^{sτ}, F_aero = Q(s) q with
+
+    Q(s) = Σ_j [pL_j (Lk + s Ld + s² Lm − C 𝒞 (w0 + s w1)),
+                pM_j (Mk + s Md + s² Mm + (1/2 + a) C 𝒞 (w0 + s w1))]
+
+where 𝒞 is Theodorsen's function (exact, or Jones's rational form). This route never forms the
+lag states, so comparing it with :meth:`Aero.transfer` checks the state-space bookkeeping.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .indicial import theodorsen, theodorsen_jones
+from .params import Wing
+from .reduction import reduction
+from .strip import strip_coefficients
+
+
+def aero_matrix(wing: Wing, s: complex, C_k: complex) -> np.ndarray:
+    """Q(s) (2×2 complex) for a given value C_k of Theodorsen's function."""
+    red = reduction(wing)
+    sc = strip_coefficients(wing, red.eta)
+    w = sc.w0 + s * sc.w1
+    lift = sc.Lk + s * sc.Ld + s * s * sc.Lm - wing.C * C_k * w
+    mom = sc.Mk + s * sc.Md + s * s * sc.Mm + (0.5 + wing.a) * wing.C * C_k * w
+    return np.stack([red.pL @ lift, red.pM @ mom])
+
+
+def aero_matrix_theodorsen(wing: Wing, k: float, exact: bool = True) -> np.ndarray:
+    """Q(ik) with Theodorsen's exact C(k) (or Jones's approximation) at reduced frequency k."""
+    C_k = theodorsen(k) if exact else theodorsen_jones(1j * k)
+    return aero_matrix(wing, 1j * k, complex(C_k))

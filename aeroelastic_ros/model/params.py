@@ -1,0 +1,292 @@
+"""Wing parameters: one table of names, ranges and meanings, validated, loaded from ROS 2 YAML.
+
+Two forms (MODEL.md "Frame, units, signs"):
+
+* **section** (dimensionless): μ, ω̄, r_α, x_α, a, V, Λ, AR, δ_r, ζ_h, ζ_α, station, plus the scale
+  b, ω_α, ρ that only the load factor N and the SI outputs use;
+* **dimensional** cantilever: semispan, chord, elastic-axis and CG positions, m, I_α, EI, GJ, ρ,
+  freestream speed U∞, from which the dimensionless set is derived (b = c/2, a = 2 x_ea − 1,
+  x_α = 2 (x_cg − x_ea), r_α² = I_α/(m b²), μ = m/(π ρ b²), ω_h = β₁² √(EI/(m l⁴)),
+  ω_α = (π/2) √(GJ/(I_α l²)), U = U∞ cos Λ, V = U/(b ω_α), ε = b/l, AR = (l/b) cos²Λ).
+
+Every bad value raises ``ValueError`` naming the parameter, its value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from .modes import BETA1
+
+G0 = 9.80665  # standard gravity, m/s², for the load factor N = 1 + ḧ/g
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: its kind, allowed range (open or closed ends), default and meaning."""
+
+    name: str
+    kind: str  # "float", "int", "choice", "lift_slope"
+    description: str
+    unit: str = "-"
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = ()
+    default: Any = None  # None: required in a config file
+    forms: tuple = ("section", "dimensional")
+
+    def range_text(self) -> str:
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind == "lift_slope":
+            return "'2pi', 'helmbold' or a number in (0, 4π]"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'}"
+
+    def check(self, value: Any) -> Any:
+        """Return the value in canonical type, or raise ValueError naming name, value and range."""
+
+        def bad(why: str = "") -> ValueError:
+            extra = f" ({why})" if why else ""
+            return ValueError(
+                f"parameter '{self.name}' = {value!r} is invalid{extra}: allowed {self.range_text()}"
+            )
+
+        if self.kind == "choice":
+            if isinstance(value, bool) or value not in self.choices:
+                raise bad()
+            return value
+        if self.kind == "lift_slope":
+            if isinstance(value, str):
+                if value.lower() in ("2pi", "helmbold"):
+                    return value.lower()
+                try:
+                    value = float(value)
+                except ValueError:
+                    raise bad("unknown keyword") from None
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise bad("wrong type")
+            x = float(value)
+            if not math.isfinite(x) or not (0.0 < x <= 4.0 * math.pi):
+                raise bad()
+            return x
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise bad("wrong type")
+        x = float(value)
+        if not math.isfinite(x):
+            raise bad("not finite")
+        if self.lo is not None and (x < self.lo or (self.lo_open and x == self.lo)):
+            raise bad()
+        if self.hi is not None and (x > self.hi or (self.hi_open and x == self.hi)):
+            raise bad()
+        if self.kind == "int":
+            if x != int(x):
+                raise bad("not an integer")
+            return int(x)
+        return x
+
+
+_S, _D, _B = ("section",), ("dimensional",), ("section", "dimensional")
+
+# fmt: off
+SPECS: dict[str, Spec] = {
+    s.name: s
+    for s in [
+        # --- dimensionless section form ---------------------------------------------------
+        Spec("mass_ratio", "float", "mass ratio μ = m/(π ρ b²)", "-", 0, 1e5, True, forms=_S),
+        Spec("frequency_ratio", "float", "ω̄ = ω_h/ω_α, uncoupled bending over torsion",
+             "-", 0, 20, True, forms=_S),
+        Spec("radius_of_gyration", "float", "r_α, radius of gyration about the elastic axis / b",
+             "-", 0, 20, True, forms=_S),
+        Spec("static_unbalance", "float", "x_α = S_α/(m b), CG aft of the elastic axis positive",
+             "-", -5, 5, forms=_S),
+        Spec("elastic_axis", "float", "a, elastic axis aft of midchord in semichords",
+             "-", -1, 1, True, True, forms=_S),
+        Spec("speed", "float", "speed parameter V = U/(b ω_α), normal to the elastic axis",
+             "-", 0, 100, True, forms=_S),
+        Spec("aspect_ratio", "float", "AR = (l/b) cos²Λ (held fixed when Λ changes)",
+             "-", 0, 1e4, True, forms=_S),
+        Spec("semichord_m", "float", "scale only: semichord b for N and SI outputs",
+             "m", 0, 1e3, True, default=1.0, forms=_S),
+        Spec("omega_alpha_rad_s", "float", "scale only: torsion frequency ω_α for N and SI",
+             "rad/s", 0, 1e5, True, default=50.0, forms=_S),
+        # --- dimensional cantilever --------------------------------------------------------
+        Spec("semispan_m", "float", "semispan l along the elastic axis", "m", 0, 1e3, True,
+             forms=_D),
+        Spec("chord_m", "float", "chord normal to the elastic axis (b = c/2)", "m", 0, 1e3, True,
+             forms=_D),
+        Spec("elastic_axis_chord", "float", "elastic axis from the leading edge / chord",
+             "-", 0, 1, True, True, forms=_D),
+        Spec("cg_chord", "float", "centre of gravity from the leading edge / chord", "-", 0, 1,
+             forms=_D),
+        Spec("mass_per_length", "float", "m, mass per unit span", "kg/m", 0, 1e6, True, forms=_D),
+        Spec("inertia_per_length", "float", "I_α, pitch inertia per span about the elastic axis",
+             "kg·m", 0, 1e6, True, forms=_D),
+        Spec("EI", "float", "bending stiffness", "N·m²", 0, 1e13, True, forms=_D),
+        Spec("GJ", "float", "torsional stiffness", "N·m²", 0, 1e13, True, forms=_D),
+        Spec("speed_m_s", "float", "freestream speed U∞ (U = U∞ cos Λ)", "m/s", 0, 1e4, True,
+             forms=_D),
+        # --- both forms -------------------------------------------------------------------
+        Spec("air_density", "float", "air density ρ", "kg/m³", 0, 100, True, default=1.225,
+             forms=_B),
+        Spec("sweep_deg", "float", "sweep angle Λ of the elastic axis, aft positive", "deg",
+             -90, 90, True, True, forms=_B),
+        Spec("lift_slope", "lift_slope",
+             "C_Lα,n: '2pi' (plain strip), 'helmbold' (Eq. 31) or a value", "1/rad",
+             default="helmbold", forms=_B),
+        Spec("camber_tracer", "int", "δ_r, 1 keeps the camber terms (Eqs. 13c, 15), 0 drops them",
+             "-", 0, 1, default=1, forms=_B),
+        Spec("damping_plunge", "float", "ζ_h, structural damping ratio in plunge", "-", 0, 1,
+             False, True, default=0.0, forms=_B),
+        Spec("damping_pitch", "float", "ζ_α, structural damping ratio in pitch", "-", 0, 1,
+             False, True, default=0.0, forms=_B),
+        Spec("reduction", "choice", "'section' (loads at the station) or 'modal' (Galerkin)",
+             choices=("section", "modal"), default=None, forms=_B),
+        Spec("station", "float", "reference station η = y/l for the section loads and outputs",
+             "-", 0, 1, True, default=1.0, forms=_B),
+    ]
+}
+# fmt: on
+
+_FORM_KEYS = {f: {n for n, s in SPECS.items() if f in s.forms} for f in ("section", "dimensional")}
+_ONLY = {
+    "section": _FORM_KEYS["section"] - _FORM_KEYS["dimensional"],
+    "dimensional": _FORM_KEYS["dimensional"] - _FORM_KEYS["section"],
+}
+
+
+def form_of(values: dict) -> str:
+    """'dimensional' when any dimensional-only key is given, else 'section'."""
+    dim = [k for k in values if k in _ONLY["dimensional"]]
+    sec = [k for k in values if k in _ONLY["section"]]
+    if dim and sec:
+        raise ValueError(
+            f"parameters mix the section form ({', '.join(sorted(sec))}) and the dimensional "
+            f"form ({', '.join(sorted(dim))}): give one form only"
+        )
+    return "dimensional" if dim else "section"
+
+
+@dataclass(frozen=True)
+class Wing:
+    """The derived, dimensionless wing (MODEL.md) plus the scale b, ω_α, ρ for SI outputs."""
+
+    mu: float
+    omega_bar: float
+    r_alpha: float
+    x_alpha: float
+    a: float
+    V: float
+    sweep: float  # rad
+    AR: float
+    eps: float  # b/l
+    C: float  # resolved lift slope C_Lα,n
+    delta_r: int
+    zeta_h: float
+    zeta_alpha: float
+    reduction: str
+    station: float
+    b: float  # m
+    omega_alpha: float  # rad/s
+    rho: float  # kg/m³
+    form: str
+    values: dict = field(compare=False, repr=False)  # the validated user values
+
+    @property
+    def U(self) -> float:
+        """Normal speed U = V b ω_α (m/s)."""
+        return self.V * self.b * self.omega_alpha
+
+    @property
+    def U_inf(self) -> float:
+        """Freestream speed U∞ = U / cos Λ (m/s)."""
+        return self.U / math.cos(self.sweep)
+
+    @property
+    def mass_per_length(self) -> float:
+        return self.mu * math.pi * self.rho * self.b**2
+
+    def speed_for(self, V: float) -> float:
+        """Freestream speed U∞ (m/s) at speed parameter V, this wing's sweep."""
+        return V * self.b * self.omega_alpha / math.cos(self.sweep)
+
+    def replace(self, **changes) -> Wing:
+        """A new wing with some user values changed (validated); this one is unchanged."""
+        return make_wing({**self.values, **changes})
+
+    def at_speed(self, V: float) -> Wing:
+        """The same wing at speed parameter V (either form)."""
+        if self.form == "section":
+            return self.replace(speed=V)
+        return self.replace(speed_m_s=self.speed_for(V))
+
+
+def lift_slope(choice, AR: float, sweep: float) -> float:
+    """C_Lα,n: Eq. 31 ('helmbold'), plain strip 2π ('2pi') or the given number."""
+    if choice == "2pi":
+        return 2.0 * math.pi
+    if choice == "helmbold":
+        c2, cl = 2.0 * math.pi, math.cos(sweep)
+        return c2 * AR / (cl * c2 / math.pi + AR * math.sqrt(1.0 + (c2 * cl / (math.pi * AR)) ** 2))
+    return float(choice)
+
+
+def make_wing(values: dict) -> Wing:
+    """Validate user values (either form), fill defaults, derive the dimensionless wing."""
+    form = form_of(values)
+    unknown = [k for k in values if k not in SPECS]
+    if unknown:
+        raise ValueError(
+            f"unknown parameter '{unknown[0]}': allowed {', '.join(sorted(_FORM_KEYS[form]))}"
+        )
+    v: dict[str, Any] = {}
+    for name in sorted(_FORM_KEYS[form]):
+        spec = SPECS[name]
+        if name in values:
+            v[name] = spec.check(values[name])
+        elif name == "reduction":
+            v[name] = "section" if form == "section" else "modal"
+        elif spec.default is not None:
+            v[name] = spec.default
+        else:
+            raise ValueError(f"missing parameter '{name}' ({spec.description}, {spec.unit})")
+    sweep = math.radians(v["sweep_deg"])
+    cos_l = math.cos(sweep)
+    if form == "section":
+        AR = v["aspect_ratio"]
+        eps = cos_l**2 / AR
+        b, om_a, rho = v["semichord_m"], v["omega_alpha_rad_s"], v["air_density"]
+        mu, om_bar = v["mass_ratio"], v["frequency_ratio"]
+        r_a, x_a, a, V = v["radius_of_gyration"], v["static_unbalance"], v["elastic_axis"], v["speed"]
+    else:
+        l, c = v["semispan_m"], v["chord_m"]
+        b, rho, m, I_a = c / 2.0, v["air_density"], v["mass_per_length"], v["inertia_per_length"]
+        a = 2.0 * v["elastic_axis_chord"] - 1.0
+        x_a = 2.0 * (v["cg_chord"] - v["elastic_axis_chord"])
+        r_a = math.sqrt(I_a / (m * b**2))
+        mu = m / (math.pi * rho * b**2)
+        om_h = BETA1**2 * math.sqrt(v["EI"] / (m * l**4))
+        om_a = 0.5 * math.pi * math.sqrt(v["GJ"] / (I_a * l**2))
+        om_bar = om_h / om_a
+        V = v["speed_m_s"] * cos_l / (b * om_a)
+        eps = b / l
+        AR = (l / b) * cos_l**2
+        for name, x, lim in (("mass_ratio (derived)", mu, 1e5), ("speed (derived)", V, 100)):
+            if not (0 < x <= lim):
+                raise ValueError(f"parameter '{name}' = {x:g} is invalid: allowed (0, {lim:g}]")
+    if r_a**2 <= x_a**2:
+        raise ValueError(
+            f"parameter 'static_unbalance' = {x_a:g} is invalid (mass matrix not positive "
+            f"definite): allowed |x_α| < r_α = {r_a:g}"
+        )
+    return Wing(
+        mu=mu, omega_bar=om_bar, r_alpha=r_a, x_alpha=x_a, a=a, V=V, sweep=sweep, AR=AR, eps=eps,
+        C=lift_slope(v["lift_slope"], AR, sweep), delta_r=v["camber_tracer"],
+        zeta_h=v["damping_plunge"], zeta_alpha=v["damping_pitch"], reduction=v["reduction"],
+        station=v["station"], b=b, omega_alpha=om_a, rho=rho, form=form, values=v,
+    )  # fmt: skip

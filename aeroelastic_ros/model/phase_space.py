@@ -1,0 +1,636 @@
+"""Streaming classifier of the phase-space orbit (ξ, ξ', N): stable focus, centre, unstable focus.
+
+Cycles are cut at the extremes of ξ (the Poincaré sections ξ' = 0 on either side of the centre),
+found on a lightly low-passed copy of ξ with a hysteresis that scales with the measured noise and
+with the last peak-to-peak swing, so noise cannot fake an extreme. At every extreme the raw samples
+of the last full period (extreme to extreme of the same sign) are fitted by least squares with
+``c + d (t - t_c) + a cos ω(t - t_c) + b sin ω(t - t_c)`` (ω from that period); the amplitude
+``A = hypot(a, b)`` of ξ at the window centre t_c is one point of the envelope, with a standard
+error from the fit inflated for correlated residuals (a second mode, coloured noise). There are
+two such points per cycle (windows overlap by half a period). The slope of ln A over the last
+``window_half_cycles`` points (ordinary least squares, correlated errors accounted for) gives the
+logarithmic decrement δ per cycle and ζ = δ / sqrt(4π² + δ²) with a standard error.
+
+Verdicts (thresholds in :class:`MonitorParams`):
+
+- ``quiet``: the latest amplitude is below the noise floor (or no extreme for a few periods);
+- ``undetermined``: too few points, or periods inconsistent (several modes, beats);
+- ``stable focus``: ζ > zeta_threshold and ζ - k·SE > 0;
+- ``unstable focus``: ζ < -zeta_threshold and ζ + k·SE < 0;
+- ``limit cycle / centre``: |ζ| + k·SE <= centre_band over a window covering >= centre_min_cycles.
+
+Samples may be fed one at a time (pure Python, a few µs) or as numpy batches (vectorised); both
+paths follow the same recursion and give the same estimates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.signal import lfilter
+
+QUIET = "quiet"
+UNDETERMINED = "undetermined"
+STABLE = "stable focus"
+LIMIT_CYCLE = "limit cycle / centre"
+UNSTABLE = "unstable focus"
+VERDICTS = (QUIET, UNDETERMINED, STABLE, LIMIT_CYCLE, UNSTABLE)
+
+_TWO_PI = 2.0 * math.pi
+_CHUNK = 8192  # samples appended to the buffer at a time by the batch path
+
+
+@dataclass(frozen=True)
+class MonitorParams:
+    """Thresholds of the monitor; every field has a documented default."""
+
+    zeta_threshold: float = 0.003  # |ζ| needed (beyond significance) for a stable/unstable call
+    significance: float = 4.0  # standard errors by which ζ must clear zero for that call
+    centre_band: float = 0.01  # centre: |ζ| + k·SE must stay inside this band
+    centre_min_cycles: float = 3.0  # centre: the fitted windows must cover this many cycles
+    window_half_cycles: int = 6  # envelope points (two per cycle) in the sliding slope fit
+    min_half_cycles: int = 4  # fewer points than this: undetermined
+    period_tolerance: float = 0.25  # (max - min) / mean of the window's periods above this: mixed
+    quiet_amplitude: float = 1e-6  # absolute floor on the ξ amplitude
+    quiet_snr: float = 10.0  # amplitude below quiet_snr x its white-noise standard error: quiet
+    hysteresis_rel: float = 0.1  # an extreme needs a reversal of this fraction of the last swing
+    hysteresis_sigma: float = 5.0  # ... and of this many standard deviations of the smoothed noise
+    smoothing_ratio: float = 4.0  # trigger low-pass cut-off, in multiples of the cycle frequency
+    initial_period_s: float = 0.1  # period assumed for the trigger low-pass before one is measured
+    min_period_s: float = 0.005  # shorter "cycles" are noise and ignored
+    max_period_s: float = 20.0  # longer cycles restart the history
+    max_gap_s: float = 0.25  # a gap between samples longer than this restarts the monitor
+    stale_periods: float = 3.0  # no extreme for this many periods: quiet
+    noise_memory_samples: float = 1000.0  # time constant (samples) of the noise-level estimate
+    max_fit_samples: int = 2000  # longer windows are fitted on every k-th sample
+
+    def __post_init__(self):
+        checks = {
+            "zeta_threshold": 0.0 <= self.zeta_threshold < 1.0,
+            "significance": 0.0 <= self.significance <= 100.0,
+            "centre_band": 0.0 < self.centre_band < 1.0,
+            "centre_min_cycles": 1.0 <= self.centre_min_cycles <= 100.0,
+            "window_half_cycles": 3 <= self.window_half_cycles <= 1000,
+            "min_half_cycles": 3 <= self.min_half_cycles <= self.window_half_cycles,
+            "period_tolerance": 0.0 < self.period_tolerance <= 10.0,
+            "quiet_amplitude": 0.0 < self.quiet_amplitude < math.inf,
+            "quiet_snr": 0.0 <= self.quiet_snr <= 1e6,
+            "hysteresis_rel": 0.0 <= self.hysteresis_rel < 1.0,
+            "hysteresis_sigma": 0.0 <= self.hysteresis_sigma <= 100.0,
+            "smoothing_ratio": 1.0 <= self.smoothing_ratio <= 1e6,
+            "initial_period_s": 0.0 < self.initial_period_s < math.inf,
+            "min_period_s": 0.0 < self.min_period_s < self.max_period_s,
+            "max_period_s": self.max_period_s < math.inf,
+            "max_gap_s": 0.0 < self.max_gap_s < math.inf,
+            "stale_periods": 1.0 <= self.stale_periods < math.inf,
+            "noise_memory_samples": 1.0 <= self.noise_memory_samples <= 1e9,
+            "max_fit_samples": 16 <= self.max_fit_samples <= 10**7,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"MonitorParams: out of range: {', '.join(bad)}")
+
+
+@dataclass
+class CycleEstimate:
+    """One envelope point: a one-period window ending at an extreme of ξ, plus the current fit."""
+
+    t: float  # s, time of the sample at which the estimate was made
+    t_centre: float  # s, centre of the fitted window (the amplitude refers to this time)
+    section: str  # "max" (ξ' = 0 above the centre) or "min"
+    period_s: float  # s, damped period of this window
+    omega_rad_s: float  # rad/s, 2π / period_s
+    amplitude: float  # amplitude of ξ at t_centre
+    amplitude_se: float  # its standard error
+    offset: float  # centre of the oscillation of ξ
+    xi_dot_amplitude: float  # half the peak-to-peak of ξ' over the window (nan if not given)
+    n_amplitude: float  # half the peak-to-peak of N over the window (nan if not given)
+    zeta: float  # damping ratio over the sliding window (nan while undetermined)
+    zeta_se: float  # its standard error (nan while undetermined)
+    omega_mean_rad_s: float  # mean damped frequency over the sliding window
+    points: int  # envelope points in the sliding window
+    cycles: int  # "max" sections counted since the last restart
+    verdict: str  # verdict after this estimate
+
+
+@dataclass
+class _Point:
+    t: float
+    ln_a: float
+    s: float
+    period: float
+
+
+@dataclass
+class _Fit:
+    zeta: float = math.nan
+    zeta_se: float = math.nan
+    omega: float = math.nan
+    points: int = 0
+    span_cycles: float = 0.0
+    mixed: bool = False
+
+
+@dataclass
+class _Extreme:
+    index: int
+    value: float
+
+
+@dataclass
+class _Trigger:
+    """State of the extreme detector, restarted after a gap or a reset."""
+
+    started: bool = False
+    y1: float = 0.0
+    y2: float = 0.0
+    x1: float = math.nan
+    x2: float = math.nan
+    have_x2: bool = False
+    ema: float = 0.0
+    k: int = 0
+    dt: float = math.nan
+    alpha: float = 1.0
+    mode: int = 0  # +1 seeking a maximum, -1 seeking a minimum, 0 not yet moving
+    hi: _Extreme = field(default_factory=lambda: _Extreme(-1, -math.inf))
+    lo: _Extreme = field(default_factory=lambda: _Extreme(-1, math.inf))
+    peaks: dict = field(default_factory=dict)  # +1/-1 -> _Extreme
+    pp_last: float = 0.0
+    period: float = math.nan
+    t_event: float = math.nan
+    gain: float = 1.0  # noise standard-deviation gain of the trigger low-pass
+
+
+class PhaseSpaceMonitor:
+    """Feed samples with :meth:`update`; read :attr:`verdict` or :meth:`state`."""
+
+    def __init__(self, params: MonitorParams | None = None):
+        self.params = params if params is not None else MonitorParams()
+        self._beta = 1.0 / self.params.noise_memory_samples
+        self.reset()
+
+    # ------------------------------------------------------------------ public
+    def reset(self) -> None:
+        """Forget everything (new run, new configuration)."""
+        cap = 4096
+        self._buf = np.empty((4, cap))
+        self._len = 0
+        self._base = 0  # absolute sample index of self._buf[:, 0]
+        self._count = 0  # absolute samples accepted
+        self._t_prev = math.nan
+        self.rejected = 0
+        self.restarts = 0
+        self.verdict = QUIET
+        self.verdict_time = math.nan
+        self.last_estimate: CycleEstimate | None = None
+        self._restart()
+
+    def update(self, t, xi, xi_dot=None, n=None) -> list[CycleEstimate]:
+        """Add samples (scalars or equal-length arrays); return the estimates they completed.
+
+        Non-finite samples and repeated stamps are dropped and counted in :attr:`rejected`;
+        a stamp earlier than the previous one resets the monitor (a new run).
+        """
+        out: list[CycleEstimate] = []
+        if np.ndim(t) == 0 and np.ndim(xi) == 0:
+            self._scalar(float(t), float(xi), _f(xi_dot), _f(n), out)
+            return out
+        cols = [np.atleast_1d(np.asarray(v, dtype=float)) for v in (t, xi)]
+        size = cols[0].shape[0]
+        for v in (xi_dot, n):
+            if v is None:
+                cols.append(np.full(size, math.nan))
+            else:
+                cols.append(np.broadcast_to(np.atleast_1d(np.asarray(v, dtype=float)), (size,)))
+        if any(c.ndim != 1 or c.shape[0] != size for c in cols):
+            raise ValueError("update: t, xi, xi_dot, n must be scalars or equal-length 1-D arrays")
+        if size < 32:
+            for row in zip(*(c.tolist() for c in cols), strict=True):
+                self._scalar(*row, out)
+            return out
+        tt, xx, xd, nn = cols
+        ok = np.isfinite(tt) & np.isfinite(xx)
+        ok &= np.isfinite(xd) | (xi_dot is None)
+        ok &= np.isfinite(nn) | (n is None)
+        if not ok.all():
+            self.rejected += int(size - ok.sum())
+            tt, xx, xd, nn = tt[ok], xx[ok], xd[ok], nn[ok]
+        while tt.size:
+            prev = np.concatenate(([self._t_prev], tt[:-1])) if self._count else None
+            if prev is not None:
+                back = np.flatnonzero(tt < prev)
+                dup = tt == prev
+            else:
+                back = np.empty(0, dtype=int)
+                dup = np.zeros(tt.size, dtype=bool)
+            stop = int(back[0]) if back.size else tt.size
+            keep = ~dup[:stop]
+            self.rejected += int(stop - keep.sum())
+            seg = [c[:stop][keep] for c in (tt, xx, xd, nn)]
+            for c0 in range(0, seg[0].size, _CHUNK):
+                self._batch(*(c[c0 : c0 + _CHUNK] for c in seg), out)
+            if stop == tt.size:
+                break
+            self._new_run()
+            tt, xx, xd, nn = tt[stop:], xx[stop:], xd[stop:], nn[stop:]
+        return out
+
+    def state(self) -> dict:
+        """Current verdict and estimates as plain numbers (nan where unknown)."""
+        f = self._fit
+        last = self.last_estimate
+        return {
+            "verdict": self.verdict,
+            "verdict_time": self.verdict_time,
+            "damping_ratio": f.zeta,
+            "damping_ratio_se": f.zeta_se,
+            "frequency_rad_s": f.omega if f.points else (last.omega_rad_s if last else math.nan),
+            "amplitude": last.amplitude if last else 0.0,
+            "cycles": self._cycles,
+            "points": f.points,
+            "samples": self._count,
+            "rejected": self.rejected,
+            "restarts": self.restarts,
+            "t_last": self._t_prev,
+        }
+
+    # ---------------------------------------------------------------- internal
+    def _new_run(self) -> None:
+        rejected, restarts = self.rejected, self.restarts
+        self.reset()
+        self.rejected, self.restarts = rejected, restarts + 1
+
+    def _restart(self) -> None:
+        self._tr = _Trigger()
+        self._history: deque[_Point] = deque(maxlen=self.params.window_half_cycles)
+        self._fit = _Fit()
+        self._cycles = 0
+
+    def _set_verdict(self, verdict: str, t: float) -> None:
+        if verdict != self.verdict:
+            self.verdict = verdict
+            self.verdict_time = t
+
+    def _set_alpha(self) -> None:
+        tr, p = self._tr, self.params
+        period = tr.period if tr.period == tr.period else p.initial_period_s
+        tau = period / (_TWO_PI * p.smoothing_ratio)
+        tr.alpha = -math.expm1(-tr.dt / tau)
+        r2 = (1.0 - tr.alpha) ** 2
+        tr.gain = math.sqrt(tr.alpha**4 * (1.0 + r2) / (1.0 - r2) ** 3) if r2 < 1.0 else 1.0
+
+    def _append(self, t, x, xd, n) -> None:
+        """Append samples to the raw buffer, dropping what no window can need any more."""
+        m = np.size(t)
+        if self._len + m > self._buf.shape[1]:
+            tr = self._tr
+            need = [self._count]
+            need += [e.index for e in tr.peaks.values()]
+            need += [e.index for e in (tr.hi, tr.lo) if e.index >= 0]
+            keep_from = max(min(need), self._count - int(4 * self.params.max_fit_samples) * 64)
+            drop = min(max(keep_from - self._base, 0), self._len)
+            if drop:
+                self._buf[:, : self._len - drop] = self._buf[:, drop : self._len]
+                self._len -= drop
+                self._base += drop
+            if self._len + m > self._buf.shape[1]:
+                grown = np.empty((4, max(2 * self._buf.shape[1], self._len + m)))
+                grown[:, : self._len] = self._buf[:, : self._len]
+                self._buf = grown
+        self._buf[0, self._len : self._len + m] = t
+        self._buf[1, self._len : self._len + m] = x
+        self._buf[2, self._len : self._len + m] = xd
+        self._buf[3, self._len : self._len + m] = n
+        self._len += m
+        self._count += m
+
+    def _delta(self, ema_hat: float) -> float:
+        p, tr = self.params, self._tr
+        sigma = math.sqrt(max(ema_hat, 0.0) / 6.0) * tr.gain
+        return max(p.quiet_amplitude, p.hysteresis_sigma * sigma, p.hysteresis_rel * tr.pp_last)
+
+    def _noise_sigma(self) -> float:
+        tr = self._tr
+        if tr.k == 0:
+            return 0.0
+        return math.sqrt(max(tr.ema / (1.0 - (1.0 - self._beta) ** tr.k), 0.0) / 6.0)
+
+    # scalar path ---------------------------------------------------------------
+    def _scalar(self, t, x, xd, n, out) -> None:
+        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(xd) == (xd == xd)):
+            self.rejected += 1
+            return
+        if not (math.isfinite(n) or n != n) or (xd != xd and not math.isnan(xd)):
+            self.rejected += 1
+            return
+        if self._count:
+            if t == self._t_prev:
+                self.rejected += 1
+                return
+            if t < self._t_prev:
+                self._new_run()
+        self._push(t, x, xd, n, out)
+
+    def _push(self, t, x, xd, n, out) -> None:
+        """One sample through the detector: the reference recursion the batch path mirrors."""
+        p = self.params
+        if self._count and t - self._t_prev > p.max_gap_s:
+            self._restart()
+            self.restarts += 1
+        self._append(t, x, xd, n)
+        i = self._count - 1
+        tr = self._tr
+        if not tr.started:
+            tr.started = True
+            tr.y1 = tr.y2 = x
+            tr.x1 = x
+            tr.hi = _Extreme(i, x)
+            tr.lo = _Extreme(i, x)
+            self._t_prev = t
+            return
+        if tr.dt != tr.dt:
+            tr.dt = t - self._t_prev
+            self._set_alpha()
+        if tr.have_x2:
+            d2 = (x - 2.0 * tr.x1) + tr.x2
+            tr.ema = self._beta * (d2 * d2) + (1.0 - self._beta) * tr.ema
+            tr.k += 1
+        tr.x2, tr.x1, tr.have_x2 = tr.x1, x, True
+        a, ca = tr.alpha, 1.0 - tr.alpha
+        tr.y1 = a * x + ca * tr.y1
+        tr.y2 = y = a * tr.y1 + ca * tr.y2
+        self._t_prev = t
+        if tr.mode >= 0 and y > tr.hi.value:
+            tr.hi = _Extreme(i, y)
+        if tr.mode <= 0 and y < tr.lo.value:
+            tr.lo = _Extreme(i, y)
+        ema_hat = tr.ema / (1.0 - (1.0 - self._beta) ** tr.k) if tr.k else 0.0
+        delta = self._delta(ema_hat)
+        if self._check_event(i, t, y, delta, out):
+            return
+        if tr.t_event == tr.t_event and (t - tr.t_event) > p.stale_periods * tr.period:
+            self._on_stale(t)
+
+    def _check_event(self, i, t, y, delta, out) -> bool:
+        tr = self._tr
+        if tr.mode == 1 and y < tr.hi.value - delta:
+            self._on_extreme(1, i, t, out)
+            return True
+        if tr.mode == -1 and y > tr.lo.value + delta:
+            self._on_extreme(-1, i, t, out)
+            return True
+        if tr.mode == 0:
+            if y > tr.lo.value + delta:
+                tr.mode = 1
+                tr.hi = _Extreme(i, y)
+                return True
+            if y < tr.hi.value - delta:
+                tr.mode = -1
+                tr.lo = _Extreme(i, y)
+                return True
+        return False
+
+    # batch path ----------------------------------------------------------------
+    def _batch(self, t, x, xd, n, out) -> None:
+        p = self.params
+        size = t.size
+        pos = 0
+        while pos < size and (not self._tr.started or not self._tr.have_x2):
+            self._push(t[pos], x[pos], xd[pos], n[pos], out)
+            pos += 1
+        if pos >= size:
+            return
+        gaps = np.flatnonzero(np.diff(t[pos - 1 :]) > p.max_gap_s)
+        if gaps.size:  # the sample after a gap restarts the trigger: split there
+            g = pos + int(gaps[0])
+            self._batch(t[:g], x[:g], xd[:g], n[:g], out) if g > pos else None
+            self._push(t[g], x[g], xd[g], n[g], out)
+            self._batch(t[g + 1 :], x[g + 1 :], xd[g + 1 :], n[g + 1 :], out)
+            return
+        self._append(t[pos:], x[pos:], xd[pos:], n[pos:])
+        first = self._count - (size - pos)  # absolute index of t[pos]
+        beta, cb = self._beta, 1.0 - self._beta
+        while pos < size:
+            tr = self._tr
+            span = tr.period / tr.dt / 2.0 if tr.period == tr.period else 256.0
+            end = min(size, pos + int(min(max(span, 64.0), 4096.0)))
+            xs = x[pos:end]
+            prev2 = np.concatenate(([tr.x2, tr.x1], xs))
+            d2 = (prev2[2:] - 2.0 * prev2[1:-1]) + prev2[:-2]
+            ema = lfilter([beta], [1.0, -cb], d2 * d2, zi=[cb * tr.ema])[0]
+            ks = tr.k + np.arange(1, xs.size + 1)
+            ema_hat = ema / (1.0 - cb ** ks.astype(float))
+            a, ca = tr.alpha, 1.0 - tr.alpha
+            y1 = lfilter([a], [1.0, -ca], xs, zi=[ca * tr.y1])[0]
+            y2 = lfilter([a], [1.0, -ca], y1, zi=[ca * tr.y2])[0]
+            sigma = np.sqrt(np.maximum(ema_hat, 0.0) / 6.0) * tr.gain
+            delta = np.maximum(
+                max(p.quiet_amplitude, p.hysteresis_rel * tr.pp_last), p.hysteresis_sigma * sigma
+            )
+            rmax = np.maximum.accumulate(np.concatenate(([tr.hi.value], y2)))[1:]
+            rmin = np.minimum.accumulate(np.concatenate(([tr.lo.value], y2)))[1:]
+            if tr.mode == 1:
+                cond = y2 < rmax - delta
+            elif tr.mode == -1:
+                cond = y2 > rmin + delta
+            else:
+                cond = (y2 > rmin + delta) | (y2 < rmax - delta)
+            if tr.t_event == tr.t_event:
+                cond = cond | ((t[pos:end] - tr.t_event) > p.stale_periods * tr.period)
+            hit = int(np.argmax(cond)) if cond.any() else -1
+            last = hit if hit >= 0 else xs.size - 1
+            # commit the state at sample `last`
+            base = first + (pos - (size - (self._count - first)))
+            i0 = self._count - size + pos  # absolute index of x[pos]
+            del base
+            if tr.mode >= 0:
+                j = int(np.argmax(y2[: last + 1]))
+                if y2[j] > tr.hi.value:
+                    tr.hi = _Extreme(i0 + j, float(y2[j]))
+            if tr.mode <= 0:
+                j = int(np.argmin(y2[: last + 1]))
+                if y2[j] < tr.lo.value:
+                    tr.lo = _Extreme(i0 + j, float(y2[j]))
+            tr.ema = float(ema[last])
+            tr.k += last + 1
+            tr.y1, tr.y2 = float(y1[last]), float(y2[last])
+            tr.x1 = float(xs[last])
+            tr.x2 = float(xs[last - 1]) if last >= 1 else tr.x1_prev_for(prev2)
+            self._t_prev = float(t[pos + last])
+            if hit >= 0:
+                ti = float(t[pos + hit])
+                if not self._check_event(i0 + hit, ti, float(y2[hit]), float(delta[hit]), out):
+                    self._on_stale(ti)
+            pos += last + 1
+
+    # events --------------------------------------------------------------------
+    def _on_stale(self, t: float) -> None:
+        self._tr.t_event = math.nan
+        self._history.clear()
+        self._fit = _Fit()
+        self._set_verdict(QUIET, t)
+
+    def _on_extreme(self, sign: int, i: int, t: float, out) -> None:
+        tr = self._tr
+        ext = tr.hi if sign == 1 else tr.lo
+        prev_same = tr.peaks.get(sign)
+        prev_opp = tr.peaks.get(-sign)
+        tr.peaks[sign] = ext
+        if prev_opp is not None:
+            tr.pp_last = abs(ext.value - prev_opp.value)
+        tr.t_event = t
+        # the detector now seeks the opposite extreme, starting from the current sample
+        y = tr.y2
+        if sign == 1:
+            tr.mode, tr.lo = -1, _Extreme(i, y)
+        else:
+            tr.mode, tr.hi = 1, _Extreme(i, y)
+        if prev_same is None:
+            if self.verdict == QUIET and tr.pp_last > self.params.quiet_amplitude:
+                self._set_verdict(UNDETERMINED, t)
+            return
+        est = self._window(prev_same.index, ext.index, sign, t)
+        if est is not None:
+            out.append(est)
+            self.last_estimate = est
+
+    def _window(self, a: int, b: int, sign: int, t: float) -> CycleEstimate | None:
+        p, tr = self.params, self._tr
+        ia, ib = a - self._base, b - self._base
+        if ia < 0:
+            self._history.clear()
+            return None
+        seg = self._buf[:, ia : ib + 1]
+        ts = seg[0]
+        period = float(ts[-1] - ts[0])
+        if period < p.min_period_s:
+            return None
+        if period > p.max_period_s:
+            self._history.clear()
+            self._fit = _Fit()
+            self._set_verdict(UNDETERMINED, t)
+            return None
+        tr.period = period
+        tr.dt = period / (ib - ia)
+        self._set_alpha()
+        n_all = ts.size
+        stride = max(1, -(-n_all // p.max_fit_samples))
+        tw, xw = ts[::stride], seg[1, ::stride]
+        tc = float(tw.mean())
+        om = _TWO_PI / period
+        ph = om * (tw - tc)
+        design = np.column_stack((np.ones_like(tw), tw - tc, np.cos(ph), np.sin(ph)))
+        coef, *_ = np.linalg.lstsq(design, xw, rcond=None)
+        res = xw - design @ coef
+        dof = max(xw.size - 4, 1)
+        s2 = float(res @ res) / dof
+        amp = float(math.hypot(coef[2], coef[3]))
+        cov = s2 * np.linalg.pinv(design.T @ design)[2:, 2:]
+        g = np.array([coef[2], coef[3]]) / amp if amp > 0 else np.zeros(2)
+        var_a = float(g @ cov @ g) if amp > 0 else s2
+        rho = float(res[1:] @ res[:-1]) / float(res @ res) if s2 > 0 else 0.0
+        rho = min(max(rho, 0.0), 0.995)
+        n_eff = max(xw.size * (1.0 - rho) / (1.0 + rho), 3.0)
+        amp_se = math.sqrt(max(var_a * xw.size / n_eff, 0.0))
+        white_se = self._noise_sigma() * math.sqrt(2.0 / n_all)
+        quiet = amp < max(p.quiet_amplitude, p.quiet_snr * white_se)
+        if sign == 1:
+            self._cycles += 1
+        if quiet:
+            self._history.clear()
+            self._fit = _Fit()
+            self._set_verdict(QUIET, t)
+        else:
+            s = amp_se / amp
+            self._history.append(_Point(tc, math.log(amp), max(s, 1e-12), period))
+            self._fit = self._slope()
+            self._set_verdict(self._classify(self._fit), t)
+        f = self._fit
+        return CycleEstimate(
+            t=t,
+            t_centre=tc,
+            section="max" if sign == 1 else "min",
+            period_s=period,
+            omega_rad_s=om,
+            amplitude=amp,
+            amplitude_se=amp_se,
+            offset=float(coef[0]),
+            xi_dot_amplitude=_half_range(seg[2]),
+            n_amplitude=_half_range(seg[3]),
+            zeta=f.zeta,
+            zeta_se=f.zeta_se,
+            omega_mean_rad_s=f.omega if f.points else om,
+            points=f.points,
+            cycles=self._cycles,
+            verdict=self.verdict,
+        )
+
+    def _slope(self) -> _Fit:
+        p = self.params
+        pts = list(self._history)
+        m = len(pts)
+        periods = np.array([q.period for q in pts])
+        t_mean = float(periods.mean())
+        fit = _Fit(omega=_TWO_PI / t_mean, points=m)
+        fit.mixed = float(np.ptp(periods)) / t_mean > p.period_tolerance
+        tc = np.array([q.t for q in pts])
+        fit.span_cycles = float(tc[-1] - tc[0]) / t_mean + 1.0
+        if m < p.min_half_cycles:
+            return fit
+        y = np.array([q.ln_a for q in pts])
+        s = np.array([q.s for q in pts])
+        xc = tc - tc.mean()
+        sxx = float(xc @ xc)
+        if sxx <= 0.0:
+            return fit
+        w = xc / sxx
+        slope = float(w @ y)
+        var = float(np.sum((w * s) ** 2) + np.sum(w[1:] * w[:-1] * s[1:] * s[:-1]))
+        if m >= 4:
+            r = y - y.mean() - slope * xc
+            var = max(var, float(r @ r) / (m - 2) / sxx)
+        delta = -slope * t_mean
+        root = 4.0 * math.pi**2 + delta * delta
+        fit.zeta = delta / math.sqrt(root)
+        fit.zeta_se = math.sqrt(var) * t_mean * 4.0 * math.pi**2 / root**1.5
+        return fit
+
+    def _classify(self, f: _Fit) -> str:
+        p = self.params
+        if f.points < p.min_half_cycles or f.mixed or f.zeta != f.zeta:
+            return UNDETERMINED
+        k = p.significance * f.zeta_se
+        if f.zeta < -p.zeta_threshold and f.zeta + k < 0.0:
+            return UNSTABLE
+        if f.zeta > p.zeta_threshold and f.zeta - k > 0.0:
+            return STABLE
+        if abs(f.zeta) + k <= p.centre_band and f.span_cycles >= p.centre_min_cycles:
+            return LIMIT_CYCLE
+        return UNDETERMINED
+
+
+def _f(v) -> float:
+    return math.nan if v is None else float(v)
+
+
+def _half_range(v: np.ndarray) -> float:
+    if v.size == 0 or not np.isfinite(v).all():
+        return math.nan
+    return 0.5 * float(v.max() - v.min())
+
+
+__all__ = [
+    "CycleEstimate",
+    "LIMIT_CYCLE",
+    "MonitorParams",
+    "PhaseSpaceMonitor",
+    "QUIET",
+    "STABLE",
+    "UNDETERMINED",
+    "UNSTABLE",
+    "VERDICTS",
+    "asdict",
+]

@@ -1,0 +1,178 @@
+"""Exact stepping of x' = A x + B u for the loads of :mod:`loads`.
+
+Over a step of length h, with u(τ_a + s) = c0 + c1 s + Σ (cc cos Ωs + cs sin Ωs):
+
+    x(τ_a + h) = Φ x + G0 c0 + G1 c1 + Σ (Hc(Ω) cc + Hs(Ω) cs)
+    Φ = e^{Ah},  G0 = ∫₀ʰ e^{A(h−σ)} B dσ,  G1 = ∫₀ʰ e^{A(h−σ)} B σ dσ
+
+all read off one block matrix exponential (Van Loan). The polynomial part is the first-order
+hold (FOH), exact for the piecewise-linear blast loads; the harmonic part makes the 1-cosine gust
+exact as well. Steps are split at load breakpoints, so events need not sit on the grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import expm
+
+from .loads import Load, LoadSet, Piece
+from .statespace import OUTPUTS, StateSpace
+
+
+class Discrete:
+    """The exact discretisation of (A, B) over one step h."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, h: float):
+        n, m = B.shape
+        M = np.zeros((n + 2 * m, n + 2 * m))
+        M[:n, :n], M[:n, n : n + m], M[n : n + m, n + m :] = A, B, np.eye(m)
+        E = expm(M * h)
+        self.A, self.B, self.h = A, B, h
+        self.Phi = np.ascontiguousarray(E[:n, :n])
+        self.G0 = np.ascontiguousarray(E[:n, n : n + m])
+        self.G1 = np.ascontiguousarray(E[:n, n + m :])
+        self._harm: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def harmonic(self, om: float) -> tuple[np.ndarray, np.ndarray]:
+        """Hc, Hs for a harmonic input of frequency Ω (per τ)."""
+        if om not in self._harm:
+            n, m = self.B.shape
+            M = np.zeros((n + 2 * m, n + 2 * m))
+            M[:n, :n], M[:n, n : n + m] = self.A, self.B
+            M[n : n + m, n + m :], M[n + m :, n : n + m] = -om * np.eye(m), om * np.eye(m)
+            E = expm(M * self.h)
+            self._harm[om] = (E[:n, n : n + m].copy(), -E[:n, n + m :].copy())
+        return self._harm[om]
+
+    def apply(self, x: np.ndarray, pc: Piece | None) -> np.ndarray:
+        """x after one step under the input piece (None: no input)."""
+        y = self.Phi @ x
+        if pc is None:
+            return y
+        y += self.G0 @ pc.c0 + self.G1 @ pc.c1
+        for om, cc, cs in pc.harmonics:
+            Hc, Hs = self.harmonic(om)
+            y += Hc @ cc + Hs @ cs
+        return y
+
+
+class Stepper:
+    """Per-step integration of one model: the state, its τ, and the loads it is under.
+
+    ``advance()`` moves one nominal step (splitting at breakpoints); ``step_foh(u0, u1)`` is the
+    plain first-order hold between input samples; ``set_model()`` changes V or Λ mid-run with
+    displacements and physical rates continuous (ξ', α' rescaled by U_old/U_new; the aerodynamic
+    and gust states are kept).
+    """
+
+    def __init__(self, model: StateSpace, h: float, x0=None, tau0: float = 0.0):
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"parameter 'h' = {h!r} is invalid: allowed (0, inf)")
+        self.model, self.h = model, float(h)
+        self.disc = Discrete(model.A, model.B, self.h)
+        self.x = np.zeros(model.n) if x0 is None else np.array(x0, dtype=float)
+        self.tau = float(tau0)
+        self.loads = LoadSet()
+
+    def _disc(self, length: float) -> Discrete:
+        if abs(length - self.h) <= 1e-12 * self.h:
+            return self.disc
+        return _cached_disc(self.model, round(length, 15))
+
+    def add_load(self, load: Load) -> None:
+        if load.tau_w != self.model.tau_w:
+            self.set_model(self.model.with_gust(load.tau_w))
+        self.loads.add(load)
+
+    def advance(self, h: float | None = None) -> np.ndarray:
+        """Advance by h (default the nominal step) under the current loads; returns x."""
+        h = self.h if h is None else h
+        ta, tb = self.tau, self.tau + h
+        if not self.loads:
+            self.x = self._disc(h).apply(self.x, None)
+        else:
+            cuts = self.loads.breakpoints_in(ta, tb)
+            for t0, t1 in zip([ta, *cuts], [*cuts, tb], strict=True):
+                pc = self.loads.piece(t0, probe=0.5 * (t0 + t1))
+                self.x = self._disc(t1 - t0).apply(self.x, None if pc.zero else pc)
+            self.loads.drop_finished(tb)
+        self.tau = tb
+        return self.x
+
+    def step_foh(self, u0, u1) -> np.ndarray:
+        """One nominal step with u linear from u0 to u1 (first-order hold); returns x."""
+        u0 = np.asarray(u0, dtype=float)
+        self.x = self.disc.Phi @ self.x + self.disc.G0 @ u0 + self.disc.G1 @ ((u1 - u0) / self.h)
+        self.tau += self.h
+        return self.x
+
+    def input(self) -> np.ndarray:
+        """u(τ⁺) now (right limit)."""
+        return self.loads.piece(self.tau).at(0.0) if self.loads else np.zeros(2)
+
+    def outputs(self) -> np.ndarray:
+        """All outputs (:data:`OUTPUTS`) at the current τ."""
+        return self.model.outputs(self.x, self.input())
+
+    def set_model(self, model: StateSpace, h: float | None = None) -> None:
+        """Switch to another model (new V, Λ or τ_w), keeping h, ḣ, α̇ and the lag states."""
+        ratio = self.model.wing.U / model.wing.U
+        self.x[2:4] *= ratio
+        self.model = model
+        self.h = self.h if h is None else float(h)
+        self.disc = Discrete(model.A, model.B, self.h)
+
+    def reset(self) -> None:
+        self.x[:] = 0.0
+        self.loads = LoadSet()
+
+
+@lru_cache(maxsize=256)
+def _cached_disc(model: StateSpace, h: float) -> Discrete:
+    return Discrete(model.A, model.B, h)
+
+
+@dataclass
+class History:
+    """A response history on the τ grid: states x (N, n), inputs u (N, 2), outputs (N, n_out)."""
+
+    tau: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    model: StateSpace
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.y[:, OUTPUTS.index(name)]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Physical time t = τ b / U (s)."""
+        return self.tau * self.model.wing.b / self.model.wing.U
+
+
+def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> History:
+    """The response from τ = 0 to τ_end on a grid of step h (exact, breakpoints honoured)."""
+    if not (np.isfinite(tau_end) and tau_end > 0):
+        raise ValueError(f"parameter 'tau_end' = {tau_end!r} is invalid: allowed (0, inf)")
+    loads = list(loads) if isinstance(loads, list | tuple) else [loads]
+    tau_ws = {ld.tau_w for ld in loads}
+    if len(tau_ws) > 1:
+        raise ValueError("loads with different traveling-gust parameters tau_w in one run")
+    if tau_ws and model.tau_w not in tau_ws:
+        model = model.with_gust(tau_ws.pop())
+    st = Stepper(model, h, x0)
+    for ld in loads:
+        st.add_load(ld)
+    n = int(np.floor(tau_end / h + 1e-9)) + 1
+    X = np.empty((n, model.n))
+    Uu = np.empty((n, 2))
+    X[0], Uu[0] = st.x, st.input()
+    for k in range(1, n):
+        X[k] = st.advance()
+        Uu[k] = st.input()
+    tau = np.arange(n) * h
+    return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
