@@ -7,9 +7,22 @@ Errors name the file, the line and the offending key, before anything runs.
 
 from __future__ import annotations
 
+import re
+
 import yaml
 
 from .params import SPECS, Wing, make_wing
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads 9.77e6 as a float, as ROS 2's YAML parser does."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
+    list("-+0123456789."),
+)
 
 
 class ConfigError(ValueError):
@@ -23,8 +36,8 @@ def _compose(path: str):
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+        root = yaml.compose(text, Loader=_Loader)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f":{mark.line + 1}" if mark else ""
@@ -105,7 +118,7 @@ def parse_set(items) -> dict:
             raise ValueError(f"--set '{item}': expected NAME=VALUE")
         k, v = item.split("=", 1)
         try:
-            out[k.strip()] = yaml.safe_load(v)
+            out[k.strip()] = yaml.load(v, Loader=_Loader)
         except yaml.YAMLError:
             raise ValueError(f"--set '{item}': value is not a scalar") from None
     return out
