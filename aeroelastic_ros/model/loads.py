@@ -6,9 +6,9 @@
 * :class:`GustSharp` — w_G = w₀ H(τ − τ₀); with ``tau_w < 1`` it is the traveling gust, whose
   indicial function the model must be built with (:func:`statespace.build` ``tau_w``).
 
-Between breakpoints each load is written exactly as u(τ_a + s) = c0 + c1 s + Σ (cc cos Ωs + cs sin Ωs):
-a :class:`Piece`. The stepper integrates pieces exactly, so the histories are exact for any step
-that honours the breakpoints.
+Between breakpoints each load is written exactly as a :class:`Piece`,
+u(τ_a + s) = c0 + c1 s + Σ (cc cos Ωs + cs sin Ωs). The stepper integrates pieces exactly,
+so the histories are exact for any step that honours the breakpoints.
 """
 
 from __future__ import annotations

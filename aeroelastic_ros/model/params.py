@@ -53,9 +53,9 @@ class Spec:
 
         def bad(why: str = "") -> ValueError:
             extra = f" ({why})" if why else ""
-            return ValueError(
-                f"parameter '{self.name}' = {value!r} is invalid{extra}: allowed {self.range_text()}"
-            )
+            rng = self.range_text()
+            msg = f"parameter '{self.name}' = {value!r} is invalid{extra}: allowed {rng}"
+            return ValueError(msg)
 
         if self.kind == "choice":
             if isinstance(value, bool) or value not in self.choices:
@@ -262,7 +262,8 @@ def make_wing(values: dict) -> Wing:
         eps = cos_l**2 / AR
         b, om_a, rho = v["semichord_m"], v["omega_alpha_rad_s"], v["air_density"]
         mu, om_bar = v["mass_ratio"], v["frequency_ratio"]
-        r_a, x_a, a, V = v["radius_of_gyration"], v["static_unbalance"], v["elastic_axis"], v["speed"]
+        r_a, x_a = v["radius_of_gyration"], v["static_unbalance"]
+        a, V = v["elastic_axis"], v["speed"]
     else:
         l, c = v["semispan_m"], v["chord_m"]
         b, rho, m, I_a = c / 2.0, v["air_density"], v["mass_per_length"], v["inertia_per_length"]

@@ -41,6 +41,7 @@ VERDICTS = (QUIET, UNDETERMINED, STABLE, LIMIT_CYCLE, UNSTABLE)
 
 _TWO_PI = 2.0 * math.pi
 _CHUNK = 8192  # samples appended to the buffer at a time by the batch path
+_KEEP = 1 << 17  # at most this many past samples are kept for the windows
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,7 @@ class _Trigger:
     pp_last: float = 0.0
     period: float = math.nan
     t_event: float = math.nan
+    stale_limit: float = math.inf
     gain: float = 1.0  # noise standard-deviation gain of the trigger low-pass
 
 
@@ -196,7 +198,12 @@ class PhaseSpaceMonitor:
         """
         out: list[CycleEstimate] = []
         if np.ndim(t) == 0 and np.ndim(xi) == 0:
-            self._scalar(float(t), float(xi), _f(xi_dot), _f(n), out)
+            row = (float(t), float(xi), _f(xi_dot), _f(n))
+            given = (True, True, xi_dot is not None, n is not None)
+            if all(math.isfinite(v) for v, g in zip(row, given, strict=True) if g):
+                self._scalar(*row, out)
+            else:
+                self.rejected += 1
             return out
         cols = [np.atleast_1d(np.asarray(v, dtype=float)) for v in (t, xi)]
         size = cols[0].shape[0]
@@ -207,10 +214,6 @@ class PhaseSpaceMonitor:
                 cols.append(np.broadcast_to(np.atleast_1d(np.asarray(v, dtype=float)), (size,)))
         if any(c.ndim != 1 or c.shape[0] != size for c in cols):
             raise ValueError("update: t, xi, xi_dot, n must be scalars or equal-length 1-D arrays")
-        if size < 32:
-            for row in zip(*(c.tolist() for c in cols), strict=True):
-                self._scalar(*row, out)
-            return out
         tt, xx, xd, nn = cols
         ok = np.isfinite(tt) & np.isfinite(xx)
         ok &= np.isfinite(xd) | (xi_dot is None)
@@ -218,6 +221,10 @@ class PhaseSpaceMonitor:
         if not ok.all():
             self.rejected += int(size - ok.sum())
             tt, xx, xd, nn = tt[ok], xx[ok], xd[ok], nn[ok]
+        if tt.size < 32:
+            for row in zip(tt.tolist(), xx.tolist(), xd.tolist(), nn.tolist(), strict=True):
+                self._scalar(*row, out)
+            return out
         while tt.size:
             prev = np.concatenate(([self._t_prev], tt[:-1])) if self._count else None
             if prev is not None:
@@ -290,7 +297,7 @@ class PhaseSpaceMonitor:
             need = [self._count]
             need += [e.index for e in tr.peaks.values()]
             need += [e.index for e in (tr.hi, tr.lo) if e.index >= 0]
-            keep_from = max(min(need), self._count - int(4 * self.params.max_fit_samples) * 64)
+            keep_from = max(min(need), self._count - _KEEP)
             drop = min(max(keep_from - self._base, 0), self._len)
             if drop:
                 self._buf[:, : self._len - drop] = self._buf[:, drop : self._len]
@@ -320,12 +327,6 @@ class PhaseSpaceMonitor:
 
     # scalar path ---------------------------------------------------------------
     def _scalar(self, t, x, xd, n, out) -> None:
-        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(xd) == (xd == xd)):
-            self.rejected += 1
-            return
-        if not (math.isfinite(n) or n != n) or (xd != xd and not math.isnan(xd)):
-            self.rejected += 1
-            return
         if self._count:
             if t == self._t_prev:
                 self.rejected += 1
@@ -371,7 +372,7 @@ class PhaseSpaceMonitor:
         delta = self._delta(ema_hat)
         if self._check_event(i, t, y, delta, out):
             return
-        if tr.t_event == tr.t_event and (t - tr.t_event) > p.stale_periods * tr.period:
+        if tr.t_event == tr.t_event and (t - tr.t_event) > tr.stale_limit:
             self._on_stale(t)
 
     def _check_event(self, i, t, y, delta, out) -> bool:
@@ -384,21 +385,22 @@ class PhaseSpaceMonitor:
             return True
         if tr.mode == 0:
             if y > tr.lo.value + delta:
-                tr.mode = 1
-                tr.hi = _Extreme(i, y)
-                return True
-            if y < tr.hi.value - delta:
-                tr.mode = -1
-                tr.lo = _Extreme(i, y)
-                return True
+                tr.mode, tr.hi = 1, _Extreme(i, y)
+            elif y < tr.hi.value - delta:
+                tr.mode, tr.lo = -1, _Extreme(i, y)
+            else:
+                return False
+            self._mark_event(t)
+            return True
         return False
 
     # batch path ----------------------------------------------------------------
     def _batch(self, t, x, xd, n, out) -> None:
+        """Vectorised :meth:`_push` over arrays of accepted samples (finite, increasing)."""
         p = self.params
         size = t.size
         pos = 0
-        while pos < size and (not self._tr.started or not self._tr.have_x2):
+        while pos < size and not self._tr.have_x2:
             self._push(t[pos], x[pos], xd[pos], n[pos], out)
             pos += 1
         if pos >= size:
@@ -406,12 +408,12 @@ class PhaseSpaceMonitor:
         gaps = np.flatnonzero(np.diff(t[pos - 1 :]) > p.max_gap_s)
         if gaps.size:  # the sample after a gap restarts the trigger: split there
             g = pos + int(gaps[0])
-            self._batch(t[:g], x[:g], xd[:g], n[:g], out) if g > pos else None
+            if g > pos:
+                self._batch(t[pos:g], x[pos:g], xd[pos:g], n[pos:g], out)
             self._push(t[g], x[g], xd[g], n[g], out)
             self._batch(t[g + 1 :], x[g + 1 :], xd[g + 1 :], n[g + 1 :], out)
             return
         self._append(t[pos:], x[pos:], xd[pos:], n[pos:])
-        first = self._count - (size - pos)  # absolute index of t[pos]
         beta, cb = self._beta, 1.0 - self._beta
         while pos < size:
             tr = self._tr
@@ -421,15 +423,14 @@ class PhaseSpaceMonitor:
             prev2 = np.concatenate(([tr.x2, tr.x1], xs))
             d2 = (prev2[2:] - 2.0 * prev2[1:-1]) + prev2[:-2]
             ema = lfilter([beta], [1.0, -cb], d2 * d2, zi=[cb * tr.ema])[0]
-            ks = tr.k + np.arange(1, xs.size + 1)
-            ema_hat = ema / (1.0 - cb ** ks.astype(float))
+            ks = (tr.k + np.arange(1, xs.size + 1)).astype(float)
+            ema_hat = ema / (1.0 - cb**ks)
             a, ca = tr.alpha, 1.0 - tr.alpha
             y1 = lfilter([a], [1.0, -ca], xs, zi=[ca * tr.y1])[0]
             y2 = lfilter([a], [1.0, -ca], y1, zi=[ca * tr.y2])[0]
             sigma = np.sqrt(np.maximum(ema_hat, 0.0) / 6.0) * tr.gain
-            delta = np.maximum(
-                max(p.quiet_amplitude, p.hysteresis_rel * tr.pp_last), p.hysteresis_sigma * sigma
-            )
+            floor = max(p.quiet_amplitude, p.hysteresis_rel * tr.pp_last)
+            delta = np.maximum(floor, p.hysteresis_sigma * sigma)
             rmax = np.maximum.accumulate(np.concatenate(([tr.hi.value], y2)))[1:]
             rmin = np.minimum.accumulate(np.concatenate(([tr.lo.value], y2)))[1:]
             if tr.mode == 1:
@@ -439,13 +440,10 @@ class PhaseSpaceMonitor:
             else:
                 cond = (y2 > rmin + delta) | (y2 < rmax - delta)
             if tr.t_event == tr.t_event:
-                cond = cond | ((t[pos:end] - tr.t_event) > p.stale_periods * tr.period)
+                cond |= (t[pos:end] - tr.t_event) > tr.stale_limit
             hit = int(np.argmax(cond)) if cond.any() else -1
             last = hit if hit >= 0 else xs.size - 1
-            # commit the state at sample `last`
-            base = first + (pos - (size - (self._count - first)))
             i0 = self._count - size + pos  # absolute index of x[pos]
-            del base
             if tr.mode >= 0:
                 j = int(np.argmax(y2[: last + 1]))
                 if y2[j] > tr.hi.value:
@@ -457,8 +455,7 @@ class PhaseSpaceMonitor:
             tr.ema = float(ema[last])
             tr.k += last + 1
             tr.y1, tr.y2 = float(y1[last]), float(y2[last])
-            tr.x1 = float(xs[last])
-            tr.x2 = float(xs[last - 1]) if last >= 1 else tr.x1_prev_for(prev2)
+            tr.x1, tr.x2 = float(prev2[last + 2]), float(prev2[last + 1])
             self._t_prev = float(t[pos + last])
             if hit >= 0:
                 ti = float(t[pos + hit])
@@ -481,7 +478,6 @@ class PhaseSpaceMonitor:
         tr.peaks[sign] = ext
         if prev_opp is not None:
             tr.pp_last = abs(ext.value - prev_opp.value)
-        tr.t_event = t
         # the detector now seeks the opposite extreme, starting from the current sample
         y = tr.y2
         if sign == 1:
@@ -491,11 +487,24 @@ class PhaseSpaceMonitor:
         if prev_same is None:
             if self.verdict == QUIET and tr.pp_last > self.params.quiet_amplitude:
                 self._set_verdict(UNDETERMINED, t)
+            self._mark_event(t)
             return
         est = self._window(prev_same.index, ext.index, sign, t)
+        self._mark_event(t)
         if est is not None:
             out.append(est)
             self.last_estimate = est
+
+    def _mark_event(self, t: float) -> None:
+        """Restart the stale clock: quiet if no extreme follows within a few periods."""
+        tr, p = self._tr, self.params
+        if tr.period == tr.period:
+            half = tr.period
+        else:
+            since = t - tr.t_event if tr.t_event == tr.t_event else 0.0
+            half = max(p.initial_period_s, 2.0 * since)
+        tr.t_event = t
+        tr.stale_limit = p.stale_periods * half
 
     def _window(self, a: int, b: int, sign: int, t: float) -> CycleEstimate | None:
         p, tr = self.params, self._tr
