@@ -1,0 +1,54 @@
+# The embedded default of the main job: the Goland wing (see goland.yaml) with every node's
+# parameters. Start nodes with: <node> --ros-args --params-file config/default.yaml
+/**:
+  ros__parameters:
+    semispan_m: 6.096
+    chord_m: 1.8288
+    elastic_axis_chord: 0.33
+    cg_chord: 0.43
+    mass_per_length: 35.71
+    inertia_per_length: 8.64
+    EI: 9.77e+6
+    GJ: 0.987e+6
+    air_density: 1.225
+    speed_m_s: 100.0
+    sweep_deg: 0.0
+    lift_slope: "2pi"
+    camber_tracer: 1
+    damping_plunge: 0.0
+    damping_pitch: 0.0
+    reduction: modal
+    station: 1.0
+simulator:
+  ros__parameters:
+    dt: 0.001                     # s, integration and publishing step
+    rate_factor: 1.0              # sim seconds per wall second; 0 = free-run as fast as possible
+    publish_clock: true
+    clock_period_s: 0.01          # /clock every 10 ms of sim time
+    amplitude_limit_xi: 2.0       # |ξ| = |h|/b at which integration stops (past flutter)
+    amplitude_limit_alpha: 0.5    # |α|, rad
+    max_event_lead_s: 3600.0      # events further ahead than this are refused
+    max_events_per_s: 20.0        # token-bucket rate limit on incoming events
+pulse_injector:
+  ros__parameters:
+    schedule_kind: ["blast"]
+    schedule_t_start: [0.5]
+    schedule_amplitude: [1.0]
+    schedule_tau_p: [15.0]
+    schedule_tau_w: [1.0]
+    period_s: 0.0                 # 0: no periodic events
+    periodic_kind: "blast"
+    periodic_amplitude: 1.0
+    periodic_tau_p: 15.0
+    periodic_tau_w: 1.0
+    demand_kind: "blast"
+    demand_amplitude: 1.0
+    demand_tau_p: 15.0
+    demand_tau_w: 1.0
+    demand_lead_s: 0.05           # on-demand events start this far ahead of the sim clock
+flutter_monitor:
+  ros__parameters: {}
+recorder:
+  ros__parameters: {}
+rerun_bridge:
+  ros__parameters: {}
