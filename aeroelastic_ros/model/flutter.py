@@ -151,11 +151,14 @@ def pk_branches(wing: Wing, V_grid) -> Branches:
     Ms, _, Ks = structural(wing, red, V_grid[0])
     k = np.sort(np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(Ms, Ks)))))
     P = np.empty((2, V_grid.size), complex)
+    V_prev = V_grid[0]
     for j, V in enumerate(V_grid):
+        k *= V_prev / V  # k = ω b/U: the same frequency is a smaller k at a higher speed
         for i in range(2):
             p = _pk_mode(wing, red, V, k[i])
             k[i] = abs(p.imag)
             P[i, j] = p * V
+        V_prev = V
     return Branches(V=V_grid, p=P)
 
 

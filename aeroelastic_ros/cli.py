@@ -1,0 +1,180 @@
+"""``aeroelastic-ros``: where is flutter, what does a blast do, and the ROS tools around them.
+
+    aeroelastic-ros flutter CONFIG [--method statespace|pk|k] [--json] [--csv FILE] [--set K=V]
+    aeroelastic-ros simulate CONFIG --pulse blast|sonic_boom|gust_1cos|gust_sharp|gust_traveling
+                                  [--amplitude A] [--tau-p T] [--tau0 T] [--r R] [--tau-w W]
+                                  --tau-end T [--h H] --csv FILE [--set K=V]
+    aeroelastic-ros run CONFIG ...        start the nodes as processes (no ROS launch needed)
+    aeroelastic-ros flight-test CONFIG    the main job: a scripted flutter test flight
+    aeroelastic-ros replay BAG ...        republish a recorded bag, like ros2 bag play
+    aeroelastic-ros view BAG [-o RRD]     the rerun views of a recorded bag
+
+Bad input prints one line on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+
+SIM_COLUMNS = ("tau", "xi", "alpha", "xi_dot", "alpha_dot", "N", "l_a", "m_a")
+PULSES = ("blast", "sonic_boom", "gust_1cos", "gust_sharp", "gust_traveling")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, like every other refusal
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _wing(args):
+    from .model.config import load_wing, parse_set
+
+    return load_wing(args.config, parse_set(args.set))
+
+
+def cmd_flutter(args) -> int:
+    from .model.flutter import divergence_speed, flutter
+
+    wing = _wing(args)
+    res = flutter(wing, args.method)
+    d = res.as_dict()
+    d["V_D"] = divergence_speed(wing)
+    if args.csv:
+        _write_branches(res, args.csv)
+    if args.json:
+        print(json.dumps({k: _num(v) for k, v in d.items()}, indent=2))
+        return 0
+    print(f"flutter by {res.method}: {res.kind}")
+    print(f"  V_F = {res.V_F:.6g}   k_F = {res.k_F:.6g}   ω_F/ω_α = {res.omega_ratio_F:.6g}")
+    if wing.form == "dimensional":
+        print(
+            f"  U_F = {res.U_F_m_s:.6g} m/s ({3.6 * res.U_F_m_s:.5g} km/h)   "
+            f"omega_F = {res.omega_F_rad_s:.6g} rad/s"
+        )
+    print(f"  divergence V_D = {d['V_D']:.6g}")
+    return 0
+
+
+def _num(v):
+    v = float(v) if isinstance(v, int | float) and not isinstance(v, bool) else v
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def _write_branches(res, path: str) -> None:
+    """V-g / V-ω rows: one per (branch, V)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        if res.branches is not None:
+            w.writerow(["branch", "V", "damping_ratio", "omega_ratio", "re_p", "im_p"])
+            br = res.branches
+            for i in range(br.p.shape[0]):
+                for j, V in enumerate(br.V):
+                    p = br.p[i, j]
+                    row = [i, V, br.damping[i, j], br.omega_ratio[i, j], p.real, p.imag]
+                    w.writerow([f"{x:.10g}" if isinstance(x, float) else x for x in row])
+        else:  # k method: U-g branches over k
+            ex = res.extra
+            w.writerow(["branch", "k", "V", "g"])
+            for i in range(ex["V"].shape[1]):
+                for k, V, g in zip(ex["k"], ex["V"][:, i], ex["g"][:, i], strict=True):
+                    w.writerow([i, f"{k:.10g}", f"{V:.10g}", f"{g:.10g}"])
+
+
+def make_pulse(args):
+    from .model.loads import Blast, Gust1Cos, GustSharp
+
+    k = args.pulse
+    if k in ("blast", "sonic_boom"):
+        r = args.r if args.r is not None else (1.0 if k == "blast" else 2.0)
+        return Blast(amplitude=args.amplitude, tau_p=args.tau_p, r=r, tau0=args.tau0)
+    if args.r is not None:
+        raise ValueError(f"parameter 'r' applies to blast and sonic_boom, not to {k}")
+    if k == "gust_1cos":
+        return Gust1Cos(amplitude=args.amplitude, tau_p=args.tau_p, tau0=args.tau0)
+    tau_w = args.tau_w if k == "gust_traveling" else 1.0
+    return GustSharp(amplitude=args.amplitude, tau0=args.tau0, tau_w=tau_w)
+
+
+def cmd_simulate(args) -> int:
+    from .model.statespace import build
+    from .model.stepping import simulate
+
+    wing = _wing(args)
+    hist = simulate(build(wing), make_pulse(args), args.tau_end, args.h)
+    cols = [hist.tau] + [hist[c] for c in SIM_COLUMNS[1:]]
+    out = sys.stdout if args.csv == "-" else open(args.csv, "w", newline="")
+    try:
+        w = csv.writer(out)
+        w.writerow(SIM_COLUMNS)
+        for row in zip(*cols, strict=True):
+            w.writerow([f"{x:.12g}" for x in row])
+    finally:
+        if out is not sys.stdout:
+            out.close()
+    return 0
+
+
+def _delegate(module: str):
+    def run(args) -> int:
+        import importlib
+
+        return importlib.import_module(module, __package__).main(args.rest)
+
+    return run
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="aeroelastic-ros", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    f = sub.add_parser("flutter", help="flutter point of a wing")
+    f.add_argument("config")
+    f.add_argument("--method", choices=("statespace", "pk", "k"), default="statespace")
+    f.add_argument("--json", action="store_true", help="print the flutter point as JSON")
+    f.add_argument("--csv", help="write the tracked V-g / V-omega branches")
+    f.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+    f.set_defaults(func=cmd_flutter)
+
+    s = sub.add_parser("simulate", help="response history to one pulse")
+    s.add_argument("config")
+    s.add_argument("--pulse", choices=PULSES, required=True)
+    s.add_argument("--amplitude", type=float, default=1.0, help="℘_m (blasts) or w0 (gusts)")
+    s.add_argument("--tau-p", type=float, default=15.0, help="pulse length τ_p")
+    s.add_argument("--tau0", type=float, default=0.0, help="pulse start τ_0")
+    s.add_argument("--r", type=float, default=None, help="pulse length factor (Eq. 30)")
+    s.add_argument("--tau-w", type=float, default=1.0, help="traveling gust V/(V + V_g)")
+    s.add_argument("--tau-end", type=float, required=True)
+    s.add_argument("--h", type=float, default=0.05, help="step in τ (result exact for any)")
+    s.add_argument("--csv", required=True, help="output file, '-' for stdout")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+    s.set_defaults(func=cmd_simulate)
+
+    for name, module, hlp in (
+        ("run", ".launcher", "start the nodes as separate processes"),
+        ("flight-test", ".flight_test", "the main job: a scripted flutter test flight"),
+        ("replay", ".bag.replay", "republish a recorded MCAP bag"),
+        ("view", ".viz.view", "rerun views of a recorded MCAP bag"),
+    ):
+        d = sub.add_parser(name, help=hlp, add_help=False)
+        d.add_argument("rest", nargs=argparse.REMAINDER)
+        d.set_defaults(func=_delegate(module))
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, OSError) as e:
+        print(f"aeroelastic-ros {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
