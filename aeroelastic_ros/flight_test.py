@@ -1,0 +1,142 @@
+"""The main job: a scripted flutter test flight on the nodes, recorded and viewed.
+
+Starts simulator, pulse injector, flutter monitor, recorder and rerun bridge as processes; then,
+like a flight-flutter test, steps the speed towards the computed flutter speed with a pulse at each
+step, lets the monitor judge each free decay, and finally goes just past flutter until the monitor
+flags growth or the simulator's amplitude limit stops it. Leaves ``bags/<run>.mcap`` and
+``bags/<run>.rrd`` and prints a summary table (speed, damping estimate, verdict, computed V_F).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+
+DEFAULT_FRACTIONS = (0.6, 0.75, 0.85, 0.92, 0.97, 1.03)
+
+
+@dataclass
+class StepResult:
+    fraction: float
+    U_inf: float
+    damping: list = field(default_factory=list)
+    frequency: list = field(default_factory=list)
+    verdict: str = "undetermined"
+    level: int = 0
+    stopped: bool = False
+    predicted: tuple | None = None
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser(prog="aeroelastic-ros flight-test", description=__doc__)
+    p.add_argument("config", nargs="?", default="config/default.yaml")
+    p.add_argument("--run", default=None, help="run name (default: flight-<UTC time>)")
+    p.add_argument("--bags", default="bags", help="folder for the .mcap and .rrd")
+    p.add_argument("--fractions", default=",".join(str(f) for f in DEFAULT_FRACTIONS),
+                   help="speed steps as fractions of the computed flutter speed")  # fmt: skip
+    p.add_argument("--step-s", type=float, default=2.0, help="sim seconds watched per step")
+    p.add_argument("--rate-factor", type=float, default=2.0, help="sim seconds per wall second")
+    p.add_argument("--amplitude", type=float, default=1.0, help="blast ℘_m at each step")
+    p.add_argument("--tau-p", type=float, default=5.0, help="blast τ_p at each step")
+    p.add_argument("--viewer", action="store_true", help="open rerun live (spawn a viewer)")
+    p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    from .model.config import load_wing
+    from .model.flutter import flutter
+
+    wing = load_wing(args.config)
+    fr = [float(x) for x in args.fractions.split(",") if x.strip()]
+    if not fr or any(not (0 < f < 2) for f in fr):
+        raise ValueError(f"--fractions {args.fractions!r}: each must lie in (0, 2)")
+    res = flutter(wing, "statespace")
+    if not res.kind == "flutter":
+        raise ValueError(f"{args.config}: no flutter found below V = 20, nothing to fly towards")
+    run = args.run or "flight-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    os.makedirs(args.bags, exist_ok=True)
+    bag, rrd = os.path.join(args.bags, run + ".mcap"), os.path.join(args.bags, run + ".rrd")
+    U_F = res.U_F_m_s if wing.form == "dimensional" else res.V_F
+    unit = "m/s" if wing.form == "dimensional" else "(V)"
+    print(f"[flight-test] {args.config}: computed flutter speed {U_F:.2f} {unit}, "
+          f"ω_F = {res.omega_F_rad_s:.1f} rad/s; run {run}", flush=True)  # fmt: skip
+
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.domain is not None:
+        env["ROS_DOMAIN_ID"] = str(args.domain)
+    elif "ROS_DOMAIN_ID" not in env:
+        env["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 60)
+    os.environ.update(env)
+
+    from .launcher import start_nodes
+
+    node_args = {
+        "simulator": ["-p", f"rate_factor:={args.rate_factor}"],
+        "recorder": ["-p", f"output:={bag}"],
+        "rerun_bridge": (
+            ["-p", "mode:=spawn"] if args.viewer else ["-p", "mode:=save", "-p", f"rrd_path:={rrd}"]
+        ),  # fmt: skip
+    }
+    nodes = ["simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge"]
+    launch = start_nodes(args.config, nodes, extra_args=node_args, env=env)
+    try:
+        steps = _fly(args, wing, fr, U_F)
+    finally:
+        launch.stop()
+    _summary(steps, U_F, unit, res)
+    for path in (bag,) + (() if args.viewer else (rrd,)):
+        ok = os.path.exists(path) and os.path.getsize(path) > 0
+        print(f"[flight-test] {'wrote' if ok else 'MISSING'} {path}", flush=True)
+        if not ok:
+            return 1
+    return 0
+
+
+def _fly(args, wing, fractions, U_F):
+    from .flight_director import Director
+
+    director = Director(wing)
+    steps = []
+    try:
+        director.wait_ready(timeout=60.0)
+        for i, f in enumerate(fractions):
+            speed = f * U_F
+            st = StepResult(fraction=f, U_inf=speed)
+            print(f"[flight-test] step {i + 1}/{len(fractions)}: speed {speed:.2f} "
+                  f"({100 * f:.0f} % of flutter), blast", flush=True)  # fmt: skip
+            director.set_speed(speed)
+            director.fire_blast(args.amplitude, args.tau_p)
+            director.watch(st, args.step_s, stop_on_error=f > 1.0)
+            steps.append(st)
+            print(f"[flight-test]   → {st.verdict}, ζ ≈ {_fmt(st.damping)}"
+                  f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
+            if st.stopped or st.level >= 2:
+                break
+    finally:
+        director.close()
+    return steps
+
+
+def _fmt(xs):
+    return f"{xs[-1]:+.4f}" if xs else "  —  "
+
+
+def _summary(steps, U_F, unit, res) -> None:
+    print()
+    print(f"{'step':>4}  {'speed ' + unit:>12}  {'% V_F':>6}  {'ζ (monitor)':>12}  verdict")
+    for i, st in enumerate(steps):
+        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(st.damping):>12}  "
+              f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
+    print(f"computed flutter speed (state space): {U_F:.2f} {unit}, k_F = {res.k_F:.3f}")
+    print()
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
