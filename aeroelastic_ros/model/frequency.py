@@ -11,6 +11,8 @@ lag states, so comparing it with :meth:`Aero.transfer` checks the state-space bo
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .indicial import theodorsen, theodorsen_jones
@@ -19,10 +21,15 @@ from .reduction import reduction
 from .strip import strip_coefficients
 
 
+@lru_cache(maxsize=64)
+def _strips(wing: Wing):
+    red = reduction(wing)
+    return red, strip_coefficients(wing, red.eta)
+
+
 def aero_matrix(wing: Wing, s: complex, C_k: complex) -> np.ndarray:
     """Q(s) (2×2 complex) for a given value C_k of Theodorsen's function."""
-    red = reduction(wing)
-    sc = strip_coefficients(wing, red.eta)
+    red, sc = _strips(wing)
     w = sc.w0 + s * sc.w1
     lift = sc.Lk + s * sc.Ld + s * s * sc.Lm - wing.C * C_k * w
     mom = sc.Mk + s * sc.Md + s * s * sc.Mm + (0.5 + wing.a) * wing.C * C_k * w
