@@ -147,6 +147,10 @@ SPECS: dict[str, Spec] = {
              False, True, default=0.0, forms=_B),
         Spec("reduction", "choice", "'section' (loads at the station) or 'modal' (Galerkin)",
              choices=("section", "modal"), default=None, forms=_B),
+        Spec("cubic_plunge", "float", "β_ξ: plunge stiffness (ω̄/V)² ξ (1 + β_ξ ξ²), 0 = linear",
+             "-", -1e6, 1e6, default=0.0, forms=_B),
+        Spec("cubic_pitch", "float", "β_α: pitch stiffness α/V² (1 + β_α α²), 0 = linear",
+             "1/rad²", -1e6, 1e6, default=0.0, forms=_B),
         Spec("station", "float", "reference station η = y/l for the section loads and outputs",
              "-", 0, 1, True, default=1.0, forms=_B),
     ]
@@ -191,11 +195,17 @@ class Wing:
     zeta_alpha: float
     reduction: str
     station: float
+    beta_xi: float  # cubic plunge stiffness
+    beta_alpha: float  # cubic pitch stiffness, 1/rad²
     b: float  # m
     omega_alpha: float  # rad/s
     rho: float  # kg/m³
     form: str
     values: dict = field(compare=False, repr=False)  # the validated user values
+
+    @property
+    def nonlinear(self) -> bool:
+        return self.beta_xi != 0.0 or self.beta_alpha != 0.0
 
     @property
     def U(self) -> float:
@@ -289,5 +299,6 @@ def make_wing(values: dict) -> Wing:
         mu=mu, omega_bar=om_bar, r_alpha=r_a, x_alpha=x_a, a=a, V=V, sweep=sweep, AR=AR, eps=eps,
         C=lift_slope(v["lift_slope"], AR, sweep), delta_r=v["camber_tracer"],
         zeta_h=v["damping_plunge"], zeta_alpha=v["damping_pitch"], reduction=v["reduction"],
-        station=v["station"], b=b, omega_alpha=om_a, rho=rho, form=form, values=v,
+        station=v["station"], beta_xi=v["cubic_plunge"], beta_alpha=v["cubic_pitch"], b=b,
+        omega_alpha=om_a, rho=rho, form=form, values=v,
     )  # fmt: skip

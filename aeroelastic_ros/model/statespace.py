@@ -13,6 +13,9 @@ Equations of motion (Eqs. 28-29):
 
 The noncirculatory q'' terms move into the mass matrix. The aerodynamic part does not depend on
 V in this scaling, so :meth:`StateSpace.at_speed` only rebuilds the structural terms.
+
+Optional cubic stiffness (issue 7): K_s q → K_s q + f_c(q), f_c = [(ω̄/V)² β_ξ ξ³, β_α α³/V²];
+it enters as the extra input −f_c through ``B_nl`` (and ``D_nl`` in the outputs).
 """
 
 from __future__ import annotations
@@ -116,6 +119,8 @@ class StateSpace:
     C: np.ndarray = field(repr=False)
     D: np.ndarray = field(repr=False)
     y0: np.ndarray = field(repr=False)
+    B_nl: np.ndarray = field(repr=False)  # (n, 2): x' += B_nl (−f_c)
+    D_nl: np.ndarray = field(repr=False)  # (n_out, 2)
 
     @property
     def n(self) -> int:
@@ -131,7 +136,17 @@ class StateSpace:
 
     def outputs(self, x, u) -> np.ndarray:
         """All outputs for state(s) x (n,) or (N, n) and input(s) u (2,) or (N, 2)."""
-        return x @ self.C.T + u @ self.D.T + self.y0
+        y = x @ self.C.T + u @ self.D.T + self.y0
+        if self.wing.nonlinear:
+            y = y + self.cubic_force(x) @ self.D_nl.T
+        return y
+
+    def cubic_force(self, x) -> np.ndarray:
+        """−f_c(q): the cubic stiffness as a force on the right-hand side, shape like x[..., :2]."""
+        w = self.wing
+        q = np.asarray(x)[..., 0:2]
+        k = np.array([w.beta_xi * (w.omega_bar / w.V) ** 2, w.beta_alpha / w.V**2])
+        return -k * q**3
 
     def structural(self, V: float | None = None):
         """M_s, D_s, K_s of Eqs. 28-29 at speed V (default the wing's)."""
@@ -208,4 +223,15 @@ def _assemble(wing: Wing, ae: Aero, tau_w: float) -> StateSpace:
     C[9], D[9] = -q_dyn * b * local[0][0], -q_dyn * b * local[0][1]
     C[10], D[10] = q_dyn * b**2 * local[1][0], q_dyn * b**2 * local[1][1]
     C[11, 0], C[12, 2], C[13, 3] = b, U, U / b
-    return StateSpace(wing=wing, aero=ae, tau_w=tau_w, A=A, B=B, C=C, D=D, y0=y0)
+    # cubic stiffness: a force on both equations, through the same mass matrix
+    B_nl = np.zeros((n, 2))
+    B_nl[2:4] = Minv
+    D_nl = np.zeros((nout, 2))
+    D_nl[4:6] = Minv
+    D_nl[6] = U**2 / (b * G0) * Minv[0]
+    D_nl[7:9] = ae.M @ Minv
+    D_nl[9] = -q_dyn * b * (st.Lm[0] @ Minv)
+    D_nl[10] = q_dyn * b**2 * (st.Mm[0] @ Minv)
+    return StateSpace(
+        wing=wing, aero=ae, tau_w=tau_w, A=A, B=B, C=C, D=D, y0=y0, B_nl=B_nl, D_nl=D_nl
+    )

@@ -8,6 +8,10 @@ Over a step of length h, with u(τ_a + s) = c0 + c1 s + Σ (cc cos Ωs + cs sin 
 all read off one block matrix exponential (Van Loan). The polynomial part is the first-order
 hold (FOH), exact for the piecewise-linear blast loads; the harmonic part makes the 1-cosine gust
 exact as well. Steps are split at load breakpoints, so events need not sit on the grid.
+
+With cubic stiffness the nonlinear force −f_c(q) is a further input held first-order over the
+step and iterated to a fixed point (an implicit trapezoidal FOH): the linear part stays exact,
+the nonlinear part converges as h².
 """
 
 from __future__ import annotations
@@ -25,15 +29,20 @@ from .statespace import OUTPUTS, StateSpace
 class Discrete:
     """The exact discretisation of (A, B) over one step h."""
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, h: float):
-        n, m = B.shape
+    def __init__(self, A: np.ndarray, B: np.ndarray, h: float, B_nl: np.ndarray | None = None):
+        n, m0 = B.shape
+        Bf = B if B_nl is None else np.hstack([B, B_nl])
+        m = Bf.shape[1]
         M = np.zeros((n + 2 * m, n + 2 * m))
-        M[:n, :n], M[:n, n : n + m], M[n : n + m, n + m :] = A, B, np.eye(m)
+        M[:n, :n], M[:n, n : n + m], M[n : n + m, n + m :] = A, Bf, np.eye(m)
         E = expm(M * h)
         self.A, self.B, self.h = A, B, h
         self.Phi = np.ascontiguousarray(E[:n, :n])
-        self.G0 = np.ascontiguousarray(E[:n, n : n + m])
-        self.G1 = np.ascontiguousarray(E[:n, n + m :])
+        self.G0 = np.ascontiguousarray(E[:n, n : n + m0])
+        self.G1 = np.ascontiguousarray(E[:n, n + m : n + m + m0])
+        if B_nl is not None:  # the cubic-stiffness input
+            self.G0n = np.ascontiguousarray(E[:n, n + m0 : n + m])
+            self.G1n = np.ascontiguousarray(E[:n, n + m + m0 :])
         self._harm: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def harmonic(self, om: float) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +81,7 @@ class Stepper:
         if not (np.isfinite(h) and h > 0):
             raise ValueError(f"parameter 'h' = {h!r} is invalid: allowed (0, inf)")
         self.model, self.h = model, float(h)
-        self.disc = Discrete(model.A, model.B, self.h)
+        self.disc = _discrete(model, self.h)
         self.x = np.zeros(model.n) if x0 is None else np.array(x0, dtype=float)
         self.tau = float(tau0)
         self.loads = LoadSet()
@@ -81,6 +90,24 @@ class Stepper:
         if abs(length - self.h) <= 1e-12 * self.h:
             return self.disc
         return _cached_disc(self.model, round(length, 15))
+
+    def _step(self, length: float, pc: Piece | None) -> None:
+        d = self._disc(length)
+        x_lin = d.apply(self.x, pc)
+        if not self.model.wing.nonlinear:
+            self.x = x_lin
+            return
+        f0 = self.model.cubic_force(self.x)
+        base = x_lin + d.G0n @ f0
+        x1 = base
+        for _ in range(50):  # fixed point of the trapezoidal FOH in the cubic force
+            f1 = self.model.cubic_force(x1)
+            x_new = base + d.G1n @ ((f1 - f0) / length)
+            if np.max(np.abs(x_new - x1)) <= 1e-14 * (1.0 + np.max(np.abs(x_new))):
+                x1 = x_new
+                break
+            x1 = x_new
+        self.x = x1
 
     def add_load(self, load: Load) -> None:
         if load.tau_w != self.model.tau_w:
@@ -92,18 +119,18 @@ class Stepper:
         h = self.h if h is None else h
         ta, tb = self.tau, self.tau + h
         if not self.loads:
-            self.x = self._disc(h).apply(self.x, None)
+            self._step(h, None)
         else:
             cuts = self.loads.breakpoints_in(ta, tb)
             for t0, t1 in zip([ta, *cuts], [*cuts, tb], strict=True):
                 pc = self.loads.piece(t0, probe=0.5 * (t0 + t1))
-                self.x = self._disc(t1 - t0).apply(self.x, None if pc.zero else pc)
+                self._step(t1 - t0, None if pc.zero else pc)
             self.loads.drop_finished(tb)
         self.tau = tb
         return self.x
 
     def step_foh(self, u0, u1) -> np.ndarray:
-        """One nominal step with u linear from u0 to u1 (first-order hold); returns x."""
+        """One nominal step with u linear from u0 to u1 (first-order hold, linear model only)."""
         u0 = np.asarray(u0, dtype=float)
         self.x = self.disc.Phi @ self.x + self.disc.G0 @ u0 + self.disc.G1 @ ((u1 - u0) / self.h)
         self.tau += self.h
@@ -123,16 +150,20 @@ class Stepper:
         self.x[2:4] *= ratio
         self.model = model
         self.h = self.h if h is None else float(h)
-        self.disc = Discrete(model.A, model.B, self.h)
+        self.disc = _discrete(model, self.h)
 
     def reset(self) -> None:
         self.x[:] = 0.0
         self.loads = LoadSet()
 
 
+def _discrete(model: StateSpace, h: float) -> Discrete:
+    return Discrete(model.A, model.B, h, model.B_nl if model.wing.nonlinear else None)
+
+
 @lru_cache(maxsize=256)
 def _cached_disc(model: StateSpace, h: float) -> Discrete:
-    return Discrete(model.A, model.B, h)
+    return _discrete(model, h)
 
 
 @dataclass
