@@ -73,9 +73,15 @@ class Load:
     def breakpoints(self) -> tuple[float, ...]:
         return (self.start, self.end)
 
+    def coefficients(self, tau_a: np.ndarray):
+        """Vectorised pieces from each τ_a (inside [start, end)): c0 (N, 2), c1 (N, 2) and a
+        list of harmonics (Ω, cc (N, 2), cs (N, 2))."""
+        raise NotImplementedError
+
     def piece(self, tau_a: float) -> Piece:
         """The exact representation from τ_a up to the next breakpoint (τ_a inside [start, end))."""
-        raise NotImplementedError
+        c0, c1, harm = self.coefficients(np.array([float(tau_a)]))
+        return Piece(c0[0], c1[0], [(om, cc[0], cs[0]) for om, cc, cs in harm])
 
     def active(self, tau_a: float) -> bool:
         return self.start <= tau_a < self.end
@@ -84,9 +90,10 @@ class Load:
         """u(τ), right-continuous, for an array of τ: shape (..., 2)."""
         t = np.atleast_1d(np.asarray(tau, dtype=float))
         out = np.zeros(t.shape + (2,))
-        for i, ti in enumerate(t):
-            if self.active(ti):
-                out[i] = self.piece(ti).at(0.0)
+        on = (t >= self.start) & (t < self.end)
+        if on.any():
+            c0, _, harm = self.coefficients(t[on])
+            out[on] = c0 + sum((cc for _, cc, _ in harm), np.zeros_like(c0))
         return out
 
 
@@ -113,10 +120,11 @@ class Blast(Load):
     def end(self) -> float:
         return self.tau0 + self.r * self.tau_p
 
-    def piece(self, tau_a: float) -> Piece:
-        s = tau_a - self.tau0
-        p = self.amplitude
-        return Piece(np.array([p * (1.0 - s / self.tau_p), 0.0]), np.array([-p / self.tau_p, 0.0]))
+    def coefficients(self, tau_a):
+        s, p, z = tau_a - self.tau0, self.amplitude, np.zeros_like(tau_a)
+        c0 = np.stack([p * (1.0 - s / self.tau_p), z], axis=-1)
+        c1 = np.stack([z - p / self.tau_p, z], axis=-1)
+        return c0, c1, []
 
 
 @dataclass(frozen=True)
@@ -140,13 +148,12 @@ class Gust1Cos(Load):
     def end(self) -> float:
         return self.tau0 + self.tau_p
 
-    def piece(self, tau_a: float) -> Piece:
+    def coefficients(self, tau_a):
         om = 2.0 * math.pi / self.tau_p
-        th = om * (tau_a - self.tau0)
-        h = 0.5 * self.amplitude
-        cc = np.array([0.0, -h * math.cos(th)])
-        cs = np.array([0.0, h * math.sin(th)])
-        return Piece(np.array([0.0, h]), np.zeros(2), [(om, cc, cs)])
+        th, h, z = om * (tau_a - self.tau0), 0.5 * self.amplitude, np.zeros_like(tau_a)
+        cc = np.stack([z, -h * np.cos(th)], axis=-1)
+        cs = np.stack([z, h * np.sin(th)], axis=-1)
+        return np.stack([z, z + h], axis=-1), np.zeros(tau_a.shape + (2,)), [(om, cc, cs)]
 
 
 @dataclass(frozen=True)
@@ -173,8 +180,9 @@ class GustSharp(Load):
     def breakpoints(self) -> tuple[float, ...]:
         return (self.tau0,)
 
-    def piece(self, tau_a: float) -> Piece:
-        return Piece(np.array([0.0, self.amplitude]))
+    def coefficients(self, tau_a):
+        z = np.zeros_like(tau_a)
+        return np.stack([z, z + self.amplitude], axis=-1), np.zeros(tau_a.shape + (2,)), []
 
 
 class LoadSet:

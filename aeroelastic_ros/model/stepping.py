@@ -186,19 +186,36 @@ class History:
 
 
 def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> History:
-    """The response from τ = 0 to τ_end on a grid of step h (exact, breakpoints honoured)."""
+    """The response from τ = 0 to τ_end on a grid of step h (exact, breakpoints honoured).
+
+    A linear model runs in modal coordinates: the step forcing of each load is formed once and
+    the recurrence x_{k+1} = Φ x_k + F_k is solved per eigenvalue of A by a first-order filter
+    (scipy.signal.lfilter, in C). A cubic-stiffness model, or an ill-conditioned eigenbasis,
+    steps with :class:`Stepper`; both routes give the same history (tested).
+    """
     if not (np.isfinite(tau_end) and tau_end > 0):
         raise ValueError(f"parameter 'tau_end' = {tau_end!r} is invalid: allowed (0, inf)")
+    if not (np.isfinite(h) and h > 0):
+        raise ValueError(f"parameter 'h' = {h!r} is invalid: allowed (0, inf)")
     loads = list(loads) if isinstance(loads, list | tuple) else [loads]
     tau_ws = {ld.tau_w for ld in loads}
     if len(tau_ws) > 1:
         raise ValueError("loads with different traveling-gust parameters tau_w in one run")
     if tau_ws and model.tau_w not in tau_ws:
         model = model.with_gust(tau_ws.pop())
+    n = int(np.floor(tau_end / h + 1e-9)) + 1
+    if not model.wing.nonlinear:
+        lam, Vec = np.linalg.eig(model.A)
+        if np.linalg.cond(Vec) < 1e8:
+            return _simulate_modal(model, loads, n, h, x0, lam, Vec)
+    return simulate_stepwise(model, loads, n, h, x0)
+
+
+def simulate_stepwise(model: StateSpace, loads, n: int, h: float, x0=None) -> History:
+    """The batch history by the per-step :class:`Stepper` (n grid points)."""
     st = Stepper(model, h, x0)
     for ld in loads:
         st.add_load(ld)
-    n = int(np.floor(tau_end / h + 1e-9)) + 1
     X = np.empty((n, model.n))
     Uu = np.empty((n, 2))
     X[0], Uu[0] = st.x, st.input()
@@ -207,3 +224,53 @@ def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> His
         Uu[k] = st.input()
     tau = np.arange(n) * h
     return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
+
+
+def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
+    from scipy.signal import lfilter
+
+    d = _discrete(model, h)
+    tau = np.arange(n) * h
+    F = np.zeros((n - 1, model.n))
+    Uu = np.zeros((n, 2))
+    for ld in loads:
+        _add_forcing(F, Uu, ld, d, model, tau, h)
+    Vinv = np.linalg.inv(Vec)
+    e = np.empty((n, model.n), complex)
+    e[0] = Vinv @ (np.zeros(model.n) if x0 is None else np.asarray(x0, float))
+    e[1:] = F @ Vinv.T
+    mu = np.exp(lam * h)
+    Z = np.empty_like(e)
+    for j in range(model.n):
+        Z[:, j] = lfilter([1.0], [1.0, -mu[j]], e[:, j])
+    X = (Z @ Vec.T).real
+    return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
+
+
+def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
+    """Add one load's zero-state response over each step to F and its u(τ_k⁺) to Uu."""
+    n = tau.size
+    Uu += ld.value(tau + 1e-12 * np.maximum(1.0, np.abs(tau)))
+    ta, tb = tau[:-1], tau[1:]
+    tol = 1e-12 * np.maximum(1.0, np.abs(tb))
+    cut = np.zeros(n - 1, bool)
+    for p in ld.breakpoints():
+        cut |= (p - ta > tol) & (tb - p > tol)
+    mid = 0.5 * (ta + tb)
+    whole = ~cut & (mid >= ld.start) & (mid < ld.end)
+    if whole.any():
+        c0, c1, harm = ld.coefficients(ta[whole])
+        f = c0 @ d.G0.T + c1 @ d.G1.T
+        for om, cc, cs in harm:
+            Hc, Hs = d.harmonic(om)
+            f += cc @ Hc.T + cs @ Hs.T
+        F[whole] += f
+    one = LoadSet([ld])
+    for k in np.nonzero(cut)[0]:  # steps a breakpoint falls inside: split them
+        x = np.zeros(model.n)
+        cuts = one.breakpoints_in(ta[k], tb[k])
+        for t0, t1 in zip([ta[k], *cuts], [*cuts, tb[k]], strict=True):
+            pc = one.piece(t0, probe=0.5 * (t0 + t1))
+            sub = d if abs(t1 - t0 - h) <= 1e-12 * h else _cached_disc(model, round(t1 - t0, 15))
+            x = sub.apply(x, None if pc.zero else pc)
+        F[k] += x
