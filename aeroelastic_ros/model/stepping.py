@@ -243,7 +243,7 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
     Z = np.empty_like(e)
     for j in range(model.n):
         Z[:, j] = lfilter([1.0], [1.0, -mu[j]], e[:, j])
-    X = (Z @ Vec.T).real
+    X = np.ascontiguousarray((Z @ Vec.T).real)
     return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
 
 
