@@ -85,15 +85,16 @@ class Stepper:
         self.x = np.zeros(model.n) if x0 is None else np.array(x0, dtype=float)
         self.tau = float(tau0)
         self.loads = LoadSet()
+        self._block = None
 
     def _disc(self, length: float) -> Discrete:
         if abs(length - self.h) <= 1e-12 * self.h:
             return self.disc
         return _cached_disc(self.model, round(length, 15))
 
-    def _step(self, length: float, pc: Piece | None) -> None:
+    def _step(self, length: float, pc: Piece | None, forcing=None) -> None:
         d = self._disc(length)
-        x_lin = d.apply(self.x, pc)
+        x_lin = d.apply(self.x, pc) if forcing is None else d.Phi @ self.x + forcing
         if not self.model.wing.nonlinear:
             self.x = x_lin
             return
@@ -113,9 +114,32 @@ class Stepper:
         if load.tau_w != self.model.tau_w:
             self.set_model(self.model.with_gust(load.tau_w))
         self.loads.add(load)
+        self._block = None
+
+    BLOCK = 256  # nominal steps whose load forcing is formed at once (vectorised)
+
+    def _next_forcing(self) -> np.ndarray:
+        """The zero-state load response over the next nominal step, from a block formed by the
+        same vectorised code as the batch API (so per-step and batch agree exactly)."""
+        if self._block is None or self._block[2] >= self.BLOCK:
+            self.loads.drop_finished(self.tau)
+            tau = self.tau + np.arange(self.BLOCK + 1) * self.h
+            F, U = np.zeros((self.BLOCK, self.model.n)), np.zeros((self.BLOCK + 1, 2))
+            for ld in self.loads.loads:
+                _add_forcing(F, U, ld, self.disc, self.model, tau, self.h)
+            self._block = [F, U, 0, tau]
+        F, _, i, tau = self._block
+        self._block[2] = i + 1
+        self._tau_next = tau[i + 1]
+        return F[i]
 
     def advance(self, h: float | None = None) -> np.ndarray:
         """Advance by h (default the nominal step) under the current loads; returns x."""
+        if h is None and self.loads:
+            self._step(self.h, None, self._next_forcing())
+            self.tau = self._tau_next
+            return self.x
+        self._block = None
         h = self.h if h is None else h
         ta, tb = self.tau, self.tau + h
         if not self.loads:
@@ -138,6 +162,8 @@ class Stepper:
 
     def input(self) -> np.ndarray:
         """u(τ⁺) now (right limit)."""
+        if self._block is not None and self._block[2] <= self.BLOCK:
+            return self._block[1][self._block[2]]
         return self.loads.piece(self.tau).at(0.0) if self.loads else np.zeros(2)
 
     def outputs(self) -> np.ndarray:
@@ -148,6 +174,7 @@ class Stepper:
         """Switch to another model (new V, Λ or τ_w), keeping h, ḣ, α̇ and the lag states."""
         ratio = self.model.wing.U / model.wing.U
         self.x[2:4] *= ratio
+        self._block = None
         self.model = model
         self.h = self.h if h is None else float(h)
         self.disc = _discrete(model, self.h)
@@ -155,6 +182,7 @@ class Stepper:
     def reset(self) -> None:
         self.x[:] = 0.0
         self.loads = LoadSet()
+        self._block = None
 
 
 def _discrete(model: StateSpace, h: float) -> Discrete:
