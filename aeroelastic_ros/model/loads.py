@@ -2,7 +2,7 @@
 
 * :class:`Blast` — Eq. 30, l_b = ℘_m (1 − (τ−τ₀)/τ_p) on [τ₀, τ₀ + r τ_p): r = 1 triangular blast,
   r = 2 N-wave sonic boom (plunge equation only);
-* :class:`Gust1Cos` — w_G = w₀ sin²(π(τ−τ₀)/τ_p) on [τ₀, τ₀ + τ_p] (Fig. 5);
+* :class:`Gust1Cos` — w_G = w₀ sin²(π(τ−τ₀)/τ_p) on [τ₀, τ₀ + τ_p] (Fig. 5), optionally traveling;
 * :class:`GustSharp` — w_G = w₀ H(τ − τ₀); with ``tau_w < 1`` it is the traveling gust, whose
   indicial function the model must be built with (:func:`statespace.build` ``tau_w``).
 
@@ -129,16 +129,19 @@ class Blast(Load):
 
 @dataclass(frozen=True)
 class Gust1Cos(Load):
-    """1-cosine gust w_G = w₀ sin²(π(τ−τ₀)/τ_p) on [τ₀, τ₀ + τ_p]."""
+    """1-cosine gust w_G = w₀ sin²(π(τ−τ₀)/τ_p) on [τ₀, τ₀ + τ_p]; ``tau_w`` < 1 makes it a
+    traveling gust (the paper's Fig. 5)."""
 
     amplitude: float = 1.0
     tau_p: float = 15.0
     tau0: float = 0.0
+    tau_w: float = 1.0
 
     def __post_init__(self):
         _check("amplitude", self.amplitude, -1e6, 1e6, False)
         _check("tau_p", self.tau_p, 0.0, 1e6)
         _check("tau0", self.tau0, None, None)
+        _check("tau_w", self.tau_w, 0.0, 1.0)
 
     @property
     def start(self) -> float:
