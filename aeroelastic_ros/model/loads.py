@@ -27,7 +27,10 @@ def _check(name: str, value, lo=None, hi=None, lo_open=True, hi_open=False) -> f
     )
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"parameter '{name}' = {value!r} is invalid (wrong type): allowed {rng}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer too large for a float
+        x = math.inf
     ok = math.isfinite(x)
     if ok and lo is not None:
         ok = x > lo if lo_open else x >= lo

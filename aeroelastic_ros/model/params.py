@@ -23,6 +23,14 @@ from .modes import BETA1
 G0 = 9.80665  # standard gravity, m/s², for the load factor N = 1 + ḧ/g
 
 
+def _to_float(value: int | float) -> float:
+    """float(value), with an integer too large for a float read as infinite (not OverflowError)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+
+
 @dataclass(frozen=True)
 class Spec:
     """One parameter: its kind, allowed range (open or closed ends), default and meaning."""
@@ -71,13 +79,13 @@ class Spec:
                     raise bad("unknown keyword") from None
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise bad("wrong type")
-            x = float(value)
+            x = _to_float(value)
             if not math.isfinite(x) or not (0.0 < x <= 4.0 * math.pi):
                 raise bad()
             return x
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise bad("wrong type")
-        x = float(value)
+        x = _to_float(value)
         if not math.isfinite(x):
             raise bad("not finite")
         if self.lo is not None and (x < self.lo or (self.lo_open and x == self.lo)):
