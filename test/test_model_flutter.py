@@ -14,6 +14,9 @@ import pytest
 from aeroelastic_ros.model import build
 from aeroelastic_ros.model.config import load_wing
 from aeroelastic_ros.model.flutter import divergence_speed, flutter
+from aeroelastic_ros.model.frequency import aero_matrix
+from aeroelastic_ros.model.indicial import theodorsen_jones
+from aeroelastic_ros.model.statespace import structural
 
 U_GOLAND, OMEGA_GOLAND = 137.2, 70.7  # m/s, rad/s (Goland & Luke, exact)
 
@@ -99,3 +102,28 @@ def test_divergence_is_a_zero_root(which, goland, section):
     assert d[0] * d[1] < 0
     lam = np.linalg.eigvals(m.at_speed(VD).A)
     assert np.abs(lam).min() < 1e-8
+
+
+@pytest.mark.parametrize("which", ["goland", "section"])
+def test_statespace_flutter_is_frequency_domain_flutter_with_jones(which, goland, section):
+    """One model: at the state-space flutter point (V_F, k_F), the frequency-domain flutter
+    determinant with Jones's C(ik), det(S/V_F² − k_F² M_s − Q_J(ik_F)) = 0, holds (ζ = 0)."""
+    wg = goland if which == "goland" else section
+    r = flutter(wg)
+    m = build(wg)
+    Ms, _, _ = structural(wg, m.aero.red, 1.0)
+    S = np.diag([wg.omega_bar**2, 1.0])
+    s = 1j * r.k_F
+    Q = aero_matrix(wg, s, complex(theodorsen_jones(s)))
+    Z = np.linalg.eigvals(np.linalg.solve(S, r.k_F**2 * Ms + Q))  # Z = (1 + i g)/V²
+    z = Z[np.argmin(np.abs(Z - 1 / r.V_F**2))]
+    assert abs(z.imag / z.real) < 1e-8  # g = 0
+    assert 1 / np.sqrt(z.real) == pytest.approx(r.V_F, rel=1e-8)
+
+
+def test_typical_section_divergence_is_analytic(section):
+    """Λ = 0, plain strip: V_D = √(π μ r_α² / (C (½ + a))) (torsional divergence of the typical
+    section, K_α = q C (½ + a) b per unit span in this scaling)."""
+    wg = section.replace(sweep_deg=0.0, lift_slope="2pi")
+    VD = math.sqrt(math.pi * wg.mu * wg.r_alpha**2 / (wg.C * (0.5 + wg.a)))
+    assert divergence_speed(wg) == pytest.approx(VD, rel=1e-9)
