@@ -1,0 +1,306 @@
+"""Replay a bag: every channel republished raw with its recorded QoS and recorded timing.
+
+``aeroelastic-ros replay BAG [--rate R] [--clock] [--topics T ...] [--loop]``, or
+``python -m aeroelastic_ros.bag.replay BAG``. Message ``i`` goes out at
+``start + (log_time_i - log_time_0) / rate`` on the wall clock; with ``--clock``, ``/clock``
+carries the bag's log time at 100 Hz (``--clock-hz``). A background thread decodes chunks ahead
+so that decompressing one does not delay the messages around it.
+"""
+
+import argparse
+import math
+import queue
+import signal
+import sys
+import threading
+import time
+
+from aeroelastic_ros.bag import definitions
+from aeroelastic_ros.bag.qos import replay_qos
+from aeroelastic_ros.bag.reader import Bag
+
+BATCH = 256
+QUEUE_BATCHES = 64
+ACK_TIMEOUT_S = 5.0
+_END = object()
+
+
+class ReplayError(ValueError):
+    """Bad arguments or an unusable bag."""
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, not {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, not {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="aeroelastic-ros replay",
+        description="Republish a recorded MCAP bag with its QoS and timing.",
+    )
+    p.add_argument("bag", help="the .mcap file")
+    p.add_argument("--rate", type=_positive, default=1.0, help="playback speed factor (1.0)")
+    p.add_argument("--clock", action="store_true", help="publish /clock from the bag's log time")
+    p.add_argument("--clock-hz", type=_positive, default=100.0, help="/clock rate in Hz (100)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
+    p.add_argument("--loop", action="store_true", help="start over at the end until stopped")
+    p.add_argument(
+        "--wait-subscribers",
+        type=_non_negative,
+        default=0.0,
+        metavar="S",
+        help="wait up to S seconds until every topic has a subscriber (0: do not wait)",
+    )
+    p.add_argument(
+        "--delay", type=_non_negative, default=0.0, metavar="S", help="sleep S s before playing"
+    )
+    return p
+
+
+def _put(out: queue.Queue, item, done: threading.Event) -> bool:
+    while not done.is_set():
+        try:
+            out.put(item, timeout=0.1)
+            return True
+        except queue.Full:
+            pass
+    return False
+
+
+def _prefetch(bag: Bag, topics, out: queue.Queue, done: threading.Event) -> None:
+    """Read messages ahead in batches of (topic, log_time, data); ``_END`` at the end."""
+    try:
+        batch = []
+        for m in bag.messages(topics):
+            batch.append((m.channel.topic, m.log_time, m.data))
+            if len(batch) >= BATCH:
+                if not _put(out, batch, done):
+                    return
+                batch = []
+        if batch and not _put(out, batch, done):
+            return
+    except Exception as exc:  # re-raised by the player thread
+        _put(out, exc, done)
+        return
+    _put(out, _END, done)
+
+
+class Player:
+    """Publishers for a bag's channels and the timed loop that feeds them."""
+
+    def __init__(self, node, bag: Bag, args):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self.node = node
+        self.bag = bag
+        self.args = args
+        self.stop = threading.Event()
+        self.published = 0
+        self.late_1ms = 0
+        self.max_late_ns = 0
+        self.publishers = {}
+        for info in sorted(bag.channels.values(), key=lambda c: c.id):
+            if args.topics and info.topic not in args.topics:
+                continue
+            if info.topic in self.publishers:
+                continue
+            msg_type = definitions.message_class(info.type)
+            qos = replay_qos(info.metadata.get("offered_qos_profiles", ""))
+            self.publishers[info.topic] = node.create_publisher(msg_type, info.topic, qos)
+        self.clock_pub = None
+        self._clock_msg = Clock
+        if args.clock:
+            clock_qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=1,
+                reliability=ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.VOLATILE,
+            )
+            self.clock_pub = node.create_publisher(Clock, "/clock", clock_qos)
+
+    def wait_for_subscribers(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not self.stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in self.publishers.values()):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)
+        return False
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        msg = self._clock_msg()
+        msg.clock.sec, msg.clock.nanosec = divmod(bag_ns, 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+    def _sleep_until(self, target_ns: int, start_ns: int, first_log: int) -> None:
+        """Sleep until ``target_ns`` (monotonic), publishing /clock ticks on the way."""
+        rate = self.args.rate
+        clock_period = int(1e9 / self.args.clock_hz)
+        while not self.stop.is_set():
+            now = time.monotonic_ns()
+            if self.clock_pub is not None and now >= self._next_clock:
+                self._publish_clock(first_log + int((now - start_ns) * rate))
+                self._next_clock += clock_period * ((now - self._next_clock) // clock_period + 1)
+                continue
+            wake = target_ns if self.clock_pub is None else min(target_ns, self._next_clock)
+            if now >= target_ns:
+                return
+            time.sleep(min(max(wake - now, 0), 100_000_000) / 1e9)
+
+    def play_once(self) -> bool:
+        """One pass over the bag. False if stopped early."""
+        batches: queue.Queue = queue.Queue(maxsize=QUEUE_BATCHES)
+        done = threading.Event()
+        reader = threading.Thread(
+            target=_prefetch,
+            args=(self.bag, list(self.publishers), batches, done),
+            daemon=True,
+        )
+        reader.start()
+        rate = self.args.rate
+        first_log = None
+        start_ns = 0
+        try:
+            while not self.stop.is_set():
+                try:
+                    batch = batches.get(timeout=0.1)
+                except queue.Empty:
+                    continue
+                if batch is _END:
+                    return True
+                if isinstance(batch, Exception):
+                    raise batch
+                for topic, log_time, data in batch:
+                    if first_log is None:
+                        first_log = log_time
+                        start_ns = time.monotonic_ns()
+                        self._next_clock = start_ns
+                    target = start_ns + int((log_time - first_log) / rate)
+                    self._sleep_until(target, start_ns, first_log)
+                    if self.stop.is_set():
+                        return False
+                    self.publishers[topic].publish(data)
+                    late = time.monotonic_ns() - target
+                    self.max_late_ns = max(self.max_late_ns, late)
+                    self.late_1ms += late > 1_000_000
+                    self.published += 1
+            return False
+        finally:
+            done.set()
+            reader.join(timeout=1.0)
+
+    def wait_acked(self, timeout_s: float) -> None:
+        from rclpy.duration import Duration
+        from rclpy.qos import ReliabilityPolicy
+
+        deadline = time.monotonic() + timeout_s
+        for pub in self.publishers.values():
+            if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+                continue
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+
+
+def _open(args) -> Bag:
+    try:
+        bag = Bag(args.bag)
+    except FileNotFoundError:
+        raise ReplayError(f"no such bag: {args.bag}") from None
+    except IsADirectoryError:
+        raise ReplayError(f"{args.bag} is a folder, not an .mcap file") from None
+    except OSError as exc:
+        raise ReplayError(f"cannot read {args.bag}: {exc.strerror or exc}") from None
+    except Exception as exc:  # mcap raises several kinds for a non-MCAP file
+        raise ReplayError(f"{args.bag} is not a readable MCAP file: {exc}") from None
+    if args.topics:
+        missing = sorted(set(args.topics) - set(bag.topics))
+        if missing:
+            raise ReplayError(f"not in {args.bag}: {' '.join(missing)}")
+    for info in bag.channels.values():
+        if args.topics and info.topic not in args.topics:
+            continue
+        if info.message_encoding != "cdr":
+            raise ReplayError(f"{info.topic}: message encoding {info.message_encoding!r} != cdr")
+        try:
+            definitions.message_class(info.type)
+        except definitions.DefinitionError as exc:
+            raise ReplayError(f"{info.topic}: {exc}") from None
+    if not bag.channels:
+        raise ReplayError(f"{args.bag} has no channels")
+    return bag
+
+
+def main(argv=None) -> int:
+    """``aeroelastic-ros replay``: 0 when played (or stopped by a signal), 2 on bad input."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        bag = _open(args)
+    except ReplayError as exc:
+        print(f"replay: {exc}", file=sys.stderr, flush=True)
+        return 2
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("replay")
+    player = Player(node, bag, args)
+
+    def request_stop(signum, frame):
+        player.stop.set()
+
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    switch_interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)  # the player thread gets the GIL back promptly
+    log = node.get_logger()
+    try:
+        if args.wait_subscribers > 0 and not player.wait_for_subscribers(args.wait_subscribers):
+            if not player.stop.is_set():
+                log.warning(f"not every topic has a subscriber after {args.wait_subscribers} s")
+        if args.delay > 0:
+            player.stop.wait(args.delay)
+        log.info(f"replaying {args.bag}: {' '.join(sorted(player.publishers))}")
+        while not player.stop.is_set():
+            finished = player.play_once()
+            if not finished or not args.loop:
+                break
+        player.wait_acked(ACK_TIMEOUT_S)
+        log.info(
+            f"replayed {player.published} messages; {player.late_1ms} sent > 1 ms late, "
+            f"worst {player.max_late_ns / 1e6:.1f} ms"
+        )
+        return 0
+    finally:
+        sys.setswitchinterval(switch_interval)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
