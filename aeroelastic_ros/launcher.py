@@ -1,0 +1,293 @@
+"""Start the package's nodes as child processes: ``aeroelastic-ros run CONFIG`` (no ROS launch).
+
+Each node runs its installed executable with ``--ros-args --params-file CONFIG`` (plus
+``-p use_sim_time:=true`` for all but the simulator). Output lines are prefixed with the node's
+name. Stopping sends SIGINT to each child, then SIGTERM, then SIGKILL after timeouts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
+OWN_CLOCK = {"simulator"}  # publishes /clock, so it runs on wall time
+CLEAN = {0, -signal.SIGINT, 128 + signal.SIGINT}  # a child that honoured SIGINT
+
+
+def default_bin_dir() -> Path:
+    """The console scripts next to the running Python (the same venv/bin)."""
+    return Path(sys.executable).parent
+
+
+def missing(name: str, bin_dir: Path | None = None) -> str | None:
+    """Why node ``name`` cannot start (None if it can)."""
+    exe = Path(bin_dir or default_bin_dir()) / name
+    if not (exe.is_file() and os.access(exe, os.X_OK)):
+        return f"executable {exe} not found"
+    if bin_dir is None or Path(bin_dir) == default_bin_dir():
+        try:
+            spec = importlib.util.find_spec(f"aeroelastic_ros.nodes.{name}")
+        except (ImportError, ValueError):
+            spec = None
+        if spec is None:
+            return f"module aeroelastic_ros.nodes.{name} is not written yet"
+    return None
+
+
+def command(name: str, config, extra_args=(), bin_dir: Path | None = None) -> list[str]:
+    """The command line of one node."""
+    cmd = [str(Path(bin_dir or default_bin_dir()) / name), "--ros-args"]
+    cmd += ["--params-file", str(Path(config).resolve())]
+    if name not in OWN_CLOCK:
+        cmd += ["-p", "use_sim_time:=true"]
+    extra = list(extra_args or ())
+    if extra:
+        cmd += extra if extra[0] == "--ros-args" else ["--ros-args", *extra]
+    return cmd
+
+
+def child_env(env=None, domain: int | None = None) -> dict:
+    """The children's environment: loopback discovery unless set, unbuffered Python output."""
+    env = dict(os.environ if env is None else env)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env["PYTHONUNBUFFERED"] = "1"
+    if domain is not None:
+        env["ROS_DOMAIN_ID"] = str(domain)
+    return env
+
+
+class Launch:
+    """Running children; :meth:`stop` ends them all, :meth:`alive` tells if all still run."""
+
+    def __init__(self, output=None):
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.skipped: dict[str, str] = {}
+        self.escalated: dict[str, str] = {}  # name -> signal that finally stopped it
+        self.exited_alone: dict[str, int] = {}  # exits before stop()
+        self._out = output or sys.stdout
+        self._lock = threading.Lock()
+        self._readers: list[threading.Thread] = []
+        self._stopped = False
+
+    def say(self, name: str, line: str):
+        with self._lock:
+            self._out.write(f"[{name}] {line.rstrip()}\n")
+            self._out.flush()
+
+    def _read(self, name: str, stream):
+        for line in stream:
+            self.say(name, line)
+        stream.close()
+
+    def _start(self, name: str, cmd: list[str], env: dict):
+        proc = subprocess.Popen(
+            cmd,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            errors="replace",
+            bufsize=1,
+            process_group=0,  # Ctrl-C reaches the launcher only; it forwards SIGINT once
+        )
+        self.procs[name] = proc
+        t = threading.Thread(target=self._read, args=(name, proc.stdout), daemon=True)
+        t.start()
+        self._readers.append(t)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.procs)
+
+    def alive(self) -> bool:
+        """True while every started child is running (False if none started)."""
+        return bool(self.procs) and all(p.poll() is None for p in self.procs.values())
+
+    def returncodes(self) -> dict[str, int | None]:
+        return {n: p.poll() for n, p in self.procs.items()}
+
+    def poll_exits(self) -> dict[str, int]:
+        """Children that exited by themselves since the last call, with their codes."""
+        new = {}
+        for n, p in self.procs.items():
+            rc = p.poll()
+            if rc is not None and n not in self.exited_alone and not self._stopped:
+                self.exited_alone[n] = new[n] = rc
+                self.say("launcher", f"{n} exited with code {rc}")
+        return new
+
+    def stop(self, sigint_timeout: float = 10.0, sigterm_timeout: float = 5.0) -> int:
+        """SIGINT to each, then SIGTERM, then SIGKILL; 0 if every child ended cleanly."""
+        self.poll_exits()
+        self._stopped = True
+        for sig, timeout in (
+            (signal.SIGINT, sigint_timeout),
+            (signal.SIGTERM, sigterm_timeout),
+            (signal.SIGKILL, 5.0),
+        ):
+            running = [n for n, p in self.procs.items() if p.poll() is None]
+            if not running:
+                break
+            if sig == signal.SIGINT:
+                self.say("launcher", f"stopping {', '.join(running)}")
+            else:
+                self.say("launcher", f"{', '.join(running)} still running: {sig.name}")
+            for n in running:
+                if sig != signal.SIGINT:
+                    self.escalated[n] = sig.name
+                try:
+                    self.procs[n].send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            end = time.monotonic() + timeout
+            while time.monotonic() < end and any(self.procs[n].poll() is None for n in running):
+                time.sleep(0.05)
+        for t in self._readers:
+            t.join(timeout=2.0)
+        failed = []
+        for n, p in self.procs.items():
+            rc = p.wait()
+            if n in self.exited_alone:
+                ok = rc == 0
+            else:
+                ok = n not in self.escalated and rc in CLEAN
+            if not ok:
+                why = f"needed {self.escalated[n]}" if n in self.escalated else f"code {rc}"
+                failed.append(f"{n} ({why})")
+        if failed:
+            self.say("launcher", f"failed: {', '.join(failed)}")
+        elif self.procs:
+            self.say("launcher", "all stopped cleanly")
+        return 1 if failed else 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if not self._stopped:
+            self.stop()
+
+
+def start_nodes(
+    config,
+    nodes=NODES,
+    extra_args=None,
+    env=None,
+    *,
+    bin_dir=None,
+    output=None,
+    domain: int | None = None,
+) -> Launch:
+    """Start each node that exists as a child process; those that do not are reported, skipped.
+
+    ``env`` is the base environment (default ``os.environ``); ``output`` a text stream for the
+    prefixed lines (default stdout); ``bin_dir`` where the executables are (default the venv's).
+    """
+    launch = Launch(output)
+    env = child_env(env, domain)
+    for name in nodes:
+        why = missing(name, bin_dir)
+        if why:
+            launch.skipped[name] = why
+            launch.say("launcher", f"{name}: skipped: {why}")
+            continue
+        launch._start(name, command(name, config, extra_args, bin_dir), env)
+    if launch.procs:
+        launch.say("launcher", f"started {', '.join(launch.procs)}")
+    return launch
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="aeroelastic-ros run",
+        description="Start the nodes as separate processes; Ctrl-C stops them all.",
+    )
+    p.add_argument("config", help="parameter file (e.g. config/default.yaml)")
+    p.add_argument(
+        "--nodes",
+        default=",".join(NODES),
+        help=f"comma-separated subset of {','.join(NODES)} (default: all)",
+    )
+    p.add_argument("--domain", type=int, help="ROS_DOMAIN_ID for the children (0-232)")
+    p.add_argument(
+        "--bin-dir",
+        help="where the node executables are (default: the venv's bin; "
+        "for a colcon install: install/aeroelastic_ros/lib/aeroelastic_ros)",
+    )
+    return p
+
+
+def main(argv=None) -> int:
+    """``aeroelastic-ros run CONFIG [--nodes a,b] [--domain N] [--ros-args ...]`` (after run)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, extra = argv[:i], argv[i:]
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
+    nodes = list(dict.fromkeys(n.strip() for n in args.nodes.split(",") if n.strip()))
+    unknown = [n for n in nodes if n not in NODES]
+    if unknown or not nodes:
+        print(
+            f"aeroelastic-ros run: error: unknown node '{unknown[0] if unknown else ''}', "
+            f"expected some of {','.join(NODES)}",
+            file=sys.stderr,
+        )
+        return 2
+    if not Path(args.config).is_file():
+        print(f"aeroelastic-ros run: error: config file {args.config} not found", file=sys.stderr)
+        return 2
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        print(
+            f"aeroelastic-ros run: error: --domain {args.domain} out of range [0, 232]",
+            file=sys.stderr,
+        )
+        return 2
+    if args.bin_dir is not None and not Path(args.bin_dir).is_dir():
+        print(
+            f"aeroelastic-ros run: error: --bin-dir {args.bin_dir} is not a directory",
+            file=sys.stderr,
+        )
+        return 2
+
+    stop = threading.Event()
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, lambda *_: stop.set())
+    try:
+        launch = start_nodes(args.config, nodes, extra, bin_dir=args.bin_dir, domain=args.domain)
+        if not launch.procs:
+            launch.say("launcher", "nothing to start")
+            return 1
+        failed = False
+        while not stop.wait(0.1):
+            exits = launch.poll_exits()
+            if any(rc != 0 for rc in exits.values()):
+                failed = True
+                break
+            if len(launch.exited_alone) == len(launch.procs):
+                break
+        rc = launch.stop()
+        return 1 if failed else rc
+    finally:
+        for sig, h in handlers.items():
+            signal.signal(sig, h)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,230 @@
+"""launcher: command lines, environment, prefixed output, clean stop and escalation, exit codes.
+
+Child processes are small scripts in a temporary bin directory (``bin_dir`` / ``--bin-dir``, a real
+option of the launcher), and the real pulse_injector for the end-to-end run.
+"""
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from aeroelastic_ros import launcher
+
+ROOT = Path(__file__).resolve().parent.parent
+FAKE = """#!{python}
+import os, signal, sys, time
+mode = {mode!r}
+print("argv", " ".join(sys.argv[1:]), flush=True)
+print("env", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"), os.environ.get("ROS_DOMAIN_ID"),
+      flush=True)
+if mode == "fail":
+    sys.exit(3)
+if mode in ("stubborn", "deaf"):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+if mode == "deaf":
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+try:
+    print("ready", flush=True)
+    while True:
+        time.sleep(0.05)
+except KeyboardInterrupt:
+    print("bye", flush=True)
+    sys.exit(0)
+"""
+
+
+def fake_bin(tmp_path, **modes) -> Path:
+    """A bin directory with one fake node per keyword: name=mode (good, fail, stubborn, deaf)."""
+    d = tmp_path / "bin"
+    d.mkdir(exist_ok=True)
+    for name, mode in modes.items():
+        p = d / name
+        p.write_text(FAKE.format(python=sys.executable, mode=mode))
+        p.chmod(0o755)
+    return d
+
+
+def wait_for(pred, timeout=15.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.05)
+    return pred()
+
+
+@pytest.fixture
+def cfg(tmp_path):
+    p = tmp_path / "params.yaml"
+    p.write_text("/**:\n  ros__parameters: {}\n")
+    return p
+
+
+def test_command_lines(cfg):
+    sim = launcher.command("simulator", cfg)
+    assert sim[1:] == ["--ros-args", "--params-file", str(cfg.resolve())]
+    assert sim[0] == str(Path(sys.executable).parent / "simulator")
+    for name in launcher.NODES[1:]:
+        cmd = launcher.command(name, cfg, ["--ros-args", "-p", "x:=1"])
+        assert cmd[4:] == ["-p", "use_sim_time:=true", "--ros-args", "-p", "x:=1"]
+
+
+def test_missing_module_is_reported_for_the_venv_scripts():
+    """A console script whose module is not written yet is skipped, not started to crash."""
+    for name in launcher.NODES:
+        written = (ROOT / "aeroelastic_ros" / "nodes" / f"{name}.py").is_file()
+        why = launcher.missing(name)
+        assert (why is None) == written, (name, why)
+        if not written:
+            assert "not written yet" in why
+
+
+def test_prefixed_output_environment_skip_and_clean_stop(tmp_path, cfg):
+    bin_dir = fake_bin(tmp_path, simulator="good", pulse_injector="good")
+    out = io.StringIO()
+    env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    launch = launcher.start_nodes(
+        cfg,
+        ["simulator", "pulse_injector", "recorder"],
+        ["--ros-args", "-p", "a:=1"],
+        env=env,
+        bin_dir=bin_dir,
+        output=out,
+        domain=42,
+    )
+    try:
+        assert launch.names == ["simulator", "pulse_injector"]
+        assert "not found" in launch.skipped["recorder"]
+        assert wait_for(lambda: out.getvalue().count("ready") == 2), out.getvalue()
+        assert launch.alive()
+    finally:
+        rc = launch.stop()
+    text = out.getvalue()
+    assert rc == 0, text
+    assert not launch.alive() and launch.returncodes() == {"simulator": 0, "pulse_injector": 0}
+    lines = text.splitlines()
+    assert f"[launcher] recorder: skipped: executable {bin_dir / 'recorder'} not found" in lines
+    assert f"[simulator] argv --ros-args --params-file {cfg.resolve()} --ros-args -p a:=1" in lines
+    assert (
+        f"[pulse_injector] argv --ros-args --params-file {cfg.resolve()} -p "
+        "use_sim_time:=true --ros-args -p a:=1"
+    ) in lines
+    assert "[simulator] env LOCALHOST 42" in lines and "[pulse_injector] env LOCALHOST 42" in lines
+    assert "[simulator] bye" in lines and "[pulse_injector] bye" in lines
+
+
+def test_a_discovery_range_set_by_the_user_is_kept(tmp_path, cfg):
+    bin_dir = fake_bin(tmp_path, simulator="good")
+    out = io.StringIO()
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
+    with launcher.start_nodes(cfg, ["simulator"], env=env, bin_dir=bin_dir, output=out) as launch:
+        assert wait_for(lambda: "ready" in out.getvalue())
+        assert launch.alive()
+    assert "[simulator] env SUBNET" in out.getvalue()
+
+
+def test_children_ignoring_sigint_are_escalated_and_counted_as_failed(tmp_path, cfg):
+    bin_dir = fake_bin(tmp_path, simulator="good", flutter_monitor="stubborn", recorder="deaf")
+    out = io.StringIO()
+    launch = launcher.start_nodes(
+        cfg, ["simulator", "flutter_monitor", "recorder"], bin_dir=bin_dir, output=out
+    )
+    assert wait_for(lambda: out.getvalue().count("ready") == 3), out.getvalue()
+    rc = launch.stop(sigint_timeout=1.0, sigterm_timeout=1.0)
+    assert rc == 1
+    assert launch.escalated == {"flutter_monitor": "SIGTERM", "recorder": "SIGKILL"}
+    assert launch.returncodes() == {
+        "simulator": 0,
+        "flutter_monitor": -signal.SIGTERM,
+        "recorder": -signal.SIGKILL,
+    }
+    assert "failed: flutter_monitor (needed SIGTERM), recorder (needed SIGKILL)" in out.getvalue()
+
+
+def _run_launcher(args, env=None):
+    cmd = [sys.executable, "-m", "aeroelastic_ros.launcher", *map(str, args)]
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    watchdog = threading.Timer(60.0, p.kill)  # a hung launcher fails the test, not the run
+    watchdog.daemon = True
+    watchdog.start()
+    return p
+
+
+def test_main_stops_everything_when_a_child_fails(tmp_path, cfg):
+    bin_dir = fake_bin(tmp_path, simulator="good", recorder="fail")
+    p = _run_launcher([cfg, "--nodes", "simulator,recorder", "--bin-dir", bin_dir])
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode == 1, out
+    assert "[launcher] recorder exited with code 3" in out
+    assert "[launcher] failed: recorder (code 3)" in out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_main_stops_all_children_cleanly_on_a_signal(tmp_path, cfg, sig):
+    bin_dir = fake_bin(tmp_path, simulator="good", pulse_injector="good", rerun_bridge="good")
+    p = _run_launcher([cfg, "--bin-dir", bin_dir])
+    lines = []
+    for line in p.stdout:
+        lines.append(line.rstrip())
+        if sum("ready" in x for x in lines) == 3:
+            break
+    p.send_signal(sig)
+    rest, _ = p.communicate(timeout=30)
+    lines += rest.splitlines()
+    assert p.returncode == 0, lines
+    for name in ("simulator", "pulse_injector", "rerun_bridge"):
+        assert f"[{name}] bye" in lines
+    assert sum("skipped" in x for x in lines) == 2  # flutter_monitor, recorder: not in bin
+
+
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (["missing.yaml"], "not found"),
+        (["{cfg}", "--nodes", "simulator,warp_drive"], "unknown node 'warp_drive'"),
+        (["{cfg}", "--domain", "999"], "out of range"),
+        (["{cfg}", "--bin-dir", "/nonexistent"], "not a directory"),
+    ],
+)
+def test_main_refuses_bad_arguments_with_one_line(cfg, capsys, args, msg):
+    rc = launcher.main([a.format(cfg=cfg) for a in args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and msg in err[0], err
+
+
+def test_main_with_the_real_pulse_injector(cfg, ros_env):
+    """End to end: the installed node starts on sim time, takes --ros-args, stops on SIGINT."""
+    config = ROOT / "config" / "default.yaml"
+    domain = ros_env["ROS_DOMAIN_ID"]
+    p = _run_launcher(
+        [
+            config,
+            "--nodes",
+            "pulse_injector",
+            "--domain",
+            domain,
+            "--ros-args",
+            "-p",
+            "pulse_injector:period_s:=2.0",
+        ],
+        env=ros_env,
+    )
+    lines = []
+    for line in p.stdout:
+        lines.append(line.rstrip())
+        if "waiting for /clock" in line:
+            break
+    p.send_signal(signal.SIGINT)
+    rest, _ = p.communicate(timeout=30)
+    lines += rest.splitlines()
+    assert p.returncode == 0, lines
+    start = next(x for x in lines if "waiting for /clock" in x)
+    assert start.startswith("[pulse_injector] [INFO]") and "period_s=2," in start, start
+    assert not any("Traceback" in x for x in lines), lines
