@@ -1,0 +1,248 @@
+"""ROS messages -> arrays for the views, then logged in bulk: one path for live and bag data.
+
+``Collector.add(topic, msg)`` accepts rclpy messages and the dynamic ones ``mcap_ros2`` decodes
+(same field names). ``flush(rec)`` logs everything gathered since the last flush with the
+functions of ``viz.logging`` and clears it; the live bridge flushes every ~50 ms, ``view`` once.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+
+import numpy as np
+import rerun as rr
+
+from . import logging as vl
+from .colors import time_colors, verdict_colors
+from .diagram import Diagram, flutter_diagram
+from .paths import LEVELS, MONITOR_STATUS, STATE_COLORS
+
+CONFIG_SCHEMA = "aeroelastic_ros/config@1"
+TOPICS = {
+    "/wing/joint_states": "sensor_msgs/msg/JointState",
+    "/wing/phase": "geometry_msgs/msg/PointStamped",
+    "/wing/config": "std_msgs/msg/String",
+    "/wing/flutter_estimate": "geometry_msgs/msg/Vector3Stamped",
+    "/wing/flutter_prediction": "geometry_msgs/msg/Vector3Stamped",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+STAMP_TOLERANCE_S = 10.0  # a diagnostics stamp farther than this from sim time is not sim time
+
+
+def stamp_s(msg) -> float:
+    """Header stamp in seconds."""
+    s = msg.header.stamp
+    return float(s.sec) + 1e-9 * float(s.nanosec)
+
+
+def level_of(value) -> int:
+    """DiagnosticStatus.level as int (rclpy gives bytes, mcap_ros2 an int)."""
+    if isinstance(value, bytes | bytearray):
+        return value[0] if value else 3
+    return int(value)
+
+
+class Collector:
+    """Buffers of every view's samples, flushed to a recording stream."""
+
+    def __init__(
+        self,
+        *,
+        phase_stride: int = 1,
+        seg_len: int = 64,
+        color_by: str = "time",
+        color_span_s: float | None = 60.0,
+        diagram: Callable[[dict, float | None], Diagram] = flutter_diagram,
+    ):
+        if color_by not in ("time", "verdict"):
+            raise ValueError(f"color_by = {color_by!r} is invalid: allowed 'time' or 'verdict'")
+        if int(phase_stride) < 1:
+            raise ValueError(f"phase_stride = {phase_stride!r} is invalid: allowed >= 1")
+        self.phase_stride = int(phase_stride)
+        self.seg_len = int(seg_len)
+        self.color_by = color_by
+        self.color_span_s = color_span_s
+        self._diagram_fn = diagram
+        self._buf: dict[str, list] = {}
+        self._verdict_t: list[float] = []
+        self._verdict_state: list[str] = []
+        self._phase_count = 0
+        self._phase_tail: tuple[float, np.ndarray] | None = None  # last point already logged
+        self._t0: float | None = None
+        self._box: tuple[np.ndarray, np.ndarray] | None = None
+        self._lo = np.full(3, np.inf)
+        self._hi = np.full(3, -np.inf)
+        self._config: dict | None = None
+        self._styled = False
+        self.last_sim_time: float | None = None
+        self.received = dict.fromkeys(TOPICS, 0)
+        self.errors: list[str] = []
+
+    # ---- input ---------------------------------------------------------------------------
+    def _push(self, name: str, *values) -> None:
+        self._buf.setdefault(name, []).append(values)
+
+    def _sim(self, t: float) -> None:
+        if math.isfinite(t):
+            self.last_sim_time = t if self.last_sim_time is None else max(self.last_sim_time, t)
+
+    def add(self, topic: str, msg) -> str | None:
+        """Take one message of a known topic; returns an error text if it was refused."""
+        handler = {
+            "/wing/joint_states": self.add_joint_states,
+            "/wing/phase": self.add_phase,
+            "/wing/config": self.add_config,
+            "/wing/flutter_estimate": self.add_estimate,
+            "/wing/flutter_prediction": self.add_prediction,
+            "/diagnostics": self.add_diagnostics,
+        }.get(topic)
+        if handler is None:
+            return f"topic {topic} is not shown"
+        self.received[topic] += 1
+        return handler(msg)
+
+    def add_joint_states(self, msg) -> str | None:
+        t = stamp_s(msg)
+        names = list(msg.name)
+        try:
+            i_pitch = names.index("pitch") if names else 1
+            i_plunge = names.index("plunge") if names else 0
+            alpha = float(msg.position[i_pitch])
+        except (ValueError, IndexError):
+            return "joint_states without a pitch position"
+        effort = list(msg.effort)
+        lift = -float(effort[i_plunge]) if len(effort) > max(i_plunge, i_pitch) else math.nan
+        moment = float(effort[i_pitch]) if len(effort) > max(i_plunge, i_pitch) else math.nan
+        self._push("joint", t, math.degrees(alpha), lift, moment)
+        self._sim(t)
+        return None
+
+    def add_phase(self, msg) -> str | None:
+        t = stamp_s(msg)
+        p = msg.point
+        self._push("phase", t, float(p.x), float(p.y), float(p.z))
+        self._sim(t)
+        return None
+
+    def add_estimate(self, msg) -> str | None:
+        v = msg.vector
+        self._push("estimate", stamp_s(msg), float(v.x), float(v.y), float(v.z))
+        return None
+
+    def add_prediction(self, msg) -> str | None:
+        v = msg.vector
+        self._push("prediction", stamp_s(msg), float(v.x), float(v.y), float(v.z))
+        return None
+
+    def add_diagnostics(self, msg) -> str | None:
+        t = stamp_s(msg)
+        if self.last_sim_time is not None and abs(t - self.last_sim_time) > STAMP_TOLERANCE_S:
+            t = self.last_sim_time  # a wall-clock stamp: place it at the newest sim time
+        for status in msg.status:
+            if status.name == MONITOR_STATUS:
+                level = level_of(status.level)
+                values = {kv.key: kv.value for kv in status.values}
+                state = values.get("verdict") or (
+                    status.message if status.message in STATE_COLORS else LEVELS.get(level, "STALE")
+                )
+                self._push("verdict", t, state, level, str(status.message))
+        return None
+
+    def add_config(self, msg) -> str | None:
+        try:
+            doc = json.loads(msg.data)
+        except ValueError as e:
+            return f"/wing/config is not JSON: {e}"
+        if not isinstance(doc, dict) or doc.get("schema") != CONFIG_SCHEMA:
+            return f"/wing/config schema is not {CONFIG_SCHEMA}"
+        if not isinstance(doc.get("params"), dict):
+            return "/wing/config has no 'params' object"
+        self._config = doc
+        return None
+
+    # ---- output --------------------------------------------------------------------------
+    def _take(self, name: str, width: int) -> list[np.ndarray]:
+        rows = self._buf.pop(name, [])
+        if not rows:
+            return [np.empty(0) for _ in range(width)]
+        cols = list(zip(*rows, strict=True))
+        return [np.asarray(c, dtype=float) for c in cols]
+
+    def flush(self, rec: rr.RecordingStream) -> dict:
+        """Log everything buffered; returns rows logged per view."""
+        n: dict[str, int] = {}
+        if not self._styled:
+            vl.log_styles(rec)
+            self._styled = True
+        rows = self._buf.pop("verdict", [])
+        if rows:
+            t, state, level, msg = zip(*rows, strict=True)
+            n["verdict"] = vl.log_verdicts(rec, t, state, level, msg)
+            self._verdict_t += list(t)
+            self._verdict_state += list(state)
+        t, xi, xip, N = self._take("phase", 4)
+        n["xi"] = vl.log_series(rec, "xi", t, xi)
+        n["N"] = vl.log_series(rec, "N", t, N)
+        n["phase"] = self._flush_phase(rec, t, np.column_stack([xi, xip, N]))
+        t, alpha, lift, moment = self._take("joint", 4)
+        for key, v in (("alpha", alpha), ("lift", lift), ("moment", moment)):
+            n[key] = vl.log_series(rec, key, t, v)
+        t, zeta, omega, amp = self._take("estimate", 4)
+        for key, v in (("zeta", zeta), ("omega", omega), ("amplitude", amp)):
+            n[key] = vl.log_series(rec, key, t, v)
+        t, uf, lo, hi = self._take("prediction", 4)
+        for key, v in (("U_F", uf), ("U_F_lo", lo), ("U_F_hi", hi)):
+            n[key] = vl.log_series(rec, key, t, v)
+        if self._config is not None:
+            n["diagram"] = self._flush_config(rec, self._config)
+            self._config = None
+        return n
+
+    def _flush_phase(self, rec, t: np.ndarray, p: np.ndarray) -> int:
+        ok = np.isfinite(t) & np.isfinite(p).all(axis=1)
+        t, p = t[ok], p[ok]
+        keep = (self._phase_count + np.arange(t.size)) % self.phase_stride == 0
+        self._phase_count += t.size
+        t, p = t[keep], p[keep]
+        if t.size == 0:
+            return 0
+        if self._t0 is None:
+            self._t0 = float(t[0])
+        self._lo = np.minimum(self._lo, p.min(axis=0))
+        self._hi = np.maximum(self._hi, p.max(axis=0))
+        if self._box is None or np.any(self._lo < self._box[0]) or np.any(self._hi > self._box[1]):
+            vl.log_phase_axes(rec, self._lo, self._hi)
+            self._box = vl.phase_box(self._lo, self._hi)
+        if self._phase_tail is not None:
+            t = np.concatenate([[self._phase_tail[0]], t])
+            p = np.vstack([self._phase_tail[1], p])
+        self._phase_tail = (float(t[-1]), p[-1].copy())
+        if self.color_by == "verdict":
+            colors = verdict_colors(t, self._verdict_t, self._verdict_state)
+        else:
+            span = self.color_span_s if self.color_span_s else float(t[-1] - self._t0)
+            colors = time_colors(t, self._t0, span)
+        return vl.log_phase_trajectory(rec, t, p, colors, self.seg_len)
+
+    def _flush_config(self, rec, doc: dict) -> int:
+        derived = doc.get("derived") or {}
+        V_F = derived.get("V_F")
+        V_F = float(V_F) if isinstance(V_F, int | float) else None
+        try:
+            d = self._diagram_fn(doc["params"], V_F)
+        except (ValueError, ImportError) as e:
+            self.errors.append(f"flutter diagram not drawn: {e}")
+            return 0
+        vl.log_flutter_diagram(
+            rec,
+            d.V,
+            d.damping,
+            d.omega,
+            d.V_F,
+            d.current_V,
+            damping_label="ζ (−), < 0 unstable",
+            branch_names=d.names,
+        )
+        return 1
