@@ -1,0 +1,37 @@
+"""ROS 2 launch file: the five aeroelastic_ros nodes with the package's default parameters.
+
+    ros2 launch aeroelastic_ros demo.launch.py [config:=/path/to/params.yaml]
+
+Without a ROS install, ``aeroelastic-ros run CONFIG`` does the same (aeroelastic_ros/launcher.py).
+The simulator publishes /clock; every other node follows it (use_sim_time).
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from launch import LaunchDescription
+
+NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
+
+
+def generate_launch_description():
+    default = os.path.join(get_package_share_directory("aeroelastic_ros"), "config", "default.yaml")
+    config = LaunchConfiguration("config")
+    actions = [DeclareLaunchArgument("config", default_value=default, description="parameter file")]
+    for name in NODES:
+        params = [config] if name == "simulator" else [config, {"use_sim_time": True}]
+        actions.append(
+            Node(
+                package="aeroelastic_ros",
+                executable=name,
+                name=name,
+                output="screen",
+                emulate_tty=True,
+                parameters=params,
+            )
+        )
+    return LaunchDescription(actions)
