@@ -4,7 +4,6 @@ bag (rclpy-serialized CDR, rosbag2's definition layout) read back from the .rrd 
 import json
 import math
 import os
-import re
 import subprocess
 import sys
 from collections import defaultdict
@@ -16,6 +15,7 @@ import rerun as rr
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped
+from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -24,7 +24,7 @@ from aeroelastic_ros.viz import logging as vl
 from aeroelastic_ros.viz import view
 from aeroelastic_ros.viz.blueprint import make_blueprint
 from aeroelastic_ros.viz.chart import Chart, nice_ticks, tick_text
-from aeroelastic_ros.viz.collector import Collector
+from aeroelastic_ros.viz.collector import TOPICS, Collector
 from aeroelastic_ros.viz.colors import verdict_colors
 from aeroelastic_ros.viz.diagram import flutter_diagram
 from aeroelastic_ros.viz.paths import SERIES, STATE_COLORS
@@ -133,67 +133,20 @@ def synthetic_messages(n=400, dt=0.005, growth=0.08):
     return msgs
 
 
-PRIMITIVES = {
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string", "wstring",
-}  # fmt: skip
-DEP = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+def write_bag(path, messages, chunk_size=768 * 1024):
+    """A rosbag2-layout MCAP written by the project's recorder writer (CDR from rclpy, channel
+    QoS and type hash metadata); log time = 1e9 s + sim time."""
+    from aeroelastic_ros.bag.writer import BagWriter
 
-
-def _msg_text(pkg, name):
-    with open(os.path.join(sys.prefix, "share", pkg, "msg", f"{name}.msg")) as f:
-        return f.read()
-
-
-def rosbag2_definition(type_name):
-    """Definition text as rosbag2 stores it (local_message_definition_source.cpp): the root .msg,
-    then each dependency once, depth first, as '====...\nMSG: pkg/Name\n<text>'."""
-    pkg, _, name = type_name.split("/")
-    seen, parts = set(), []
-
-    def walk(text, cur_pkg):
-        found = {t for t in DEP.findall(text) if t not in PRIMITIVES}
-        for dep in sorted(t if "/" in t else f"{cur_pkg}/{t}" for t in found):
-            if dep not in seen:
-                seen.add(dep)
-                dep_pkg, dep_name = dep.split("/")
-                body = _msg_text(dep_pkg, dep_name)
-                parts.append("\n" + "=" * 80 + "\nMSG: " + dep + "\n" + body)
-                walk(body, dep_pkg)
-
-    root = _msg_text(pkg, name)
-    walk(root, pkg)
-    return root + "".join(parts)
-
-
-TYPES = {
-    "/wing/joint_states": "sensor_msgs/msg/JointState",
-    "/wing/phase": "geometry_msgs/msg/PointStamped",
-    "/wing/config": "std_msgs/msg/String",
-    "/wing/flutter_estimate": "geometry_msgs/msg/Vector3Stamped",
-    "/wing/flutter_prediction": "geometry_msgs/msg/Vector3Stamped",
-    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
-}
-
-
-def write_bag(path, messages):
-    """A ros2-profile MCAP like rosbag2's: CDR from rclpy, log time = sim time + 1e9 s."""
-    from mcap.writer import Writer
-
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start(profile="ros2", library="test_viz")
-        schemas, channels = {}, {}
-        for topic, msg in messages:
-            if topic not in channels:
-                tn = TYPES[topic]
-                if tn not in schemas:
-                    schemas[tn] = w.register_schema(tn, "ros2msg", rosbag2_definition(tn).encode())
-                channels[topic] = w.register_channel(topic, "cdr", schemas[tn])
-            st = msg.header.stamp if hasattr(msg, "header") else Time()
-            t_ns = 10**18 + st.sec * 10**9 + st.nanosec
-            w.add_message(channels[topic], t_ns, serialize_message(msg), t_ns)
-        w.finish()
+    w = BagWriter(str(path), chunk_size=chunk_size)
+    channels = {}
+    for topic, msg in messages:
+        if topic not in channels:
+            channels[topic] = w.add_channel(topic, TOPICS[topic], [QoSProfile(depth=10)])
+        st = msg.header.stamp if hasattr(msg, "header") else Time()
+        t_ns = 10**18 + st.sec * 10**9 + st.nanosec
+        assert w.write(channels[topic], serialize_message(msg), t_ns, t_ns)
+    assert w.close()
 
 
 # ---- chart geometry (numpy only) ----------------------------------------------------------
@@ -326,6 +279,23 @@ def test_view_converts_a_bag(tmp_path):
         assert c[e]["static"] >= 1, e
 
 
+def test_view_reads_an_unfinished_bag_up_to_its_tail(tmp_path, capsys):
+    from aeroelastic_ros.bag.reader import Bag
+
+    full = tmp_path / "full.mcap"
+    write_bag(full, synthetic_messages(n=400), chunk_size=4096)
+    data = full.read_bytes()
+    cut = tmp_path / "cut.mcap"  # a recorder killed mid-run: no summary, a broken last chunk
+    cut.write_bytes(data[: len(data) // 2])
+    complete = sum(m.channel.topic == "/wing/phase" for m in Bag(str(cut)).messages())
+    assert 0 < complete < 400
+    out = tmp_path / "cut.rrd"
+    assert view.main([str(cut), "-o", str(out)]) == 0
+    assert "ends early" in capsys.readouterr().err
+    verify(out)
+    assert rrd_contents(str(out))["/response/xi"]["rows"] == complete
+
+
 def test_view_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "x.rrd"
     assert view.main([str(tmp_path / "missing.mcap"), "-o", str(out)]) == 2
@@ -335,7 +305,7 @@ def test_view_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
     assert view.main([str(junk), "-o", str(out)]) == 2
     assert "not an MCAP file" in capsys.readouterr().err
     other = tmp_path / "other.mcap"
-    write_bag(other, [("/wing/config", String(data="{}"))][:0])
+    write_bag(other, [])
     assert view.main([str(other), "-o", str(out)]) == 1
     assert "none of the topics" in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / "x.rrd.part").exists()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import glob
 import os
+import struct
 import sys
 
 import rerun as rr
@@ -37,14 +38,23 @@ def bag_files(bag: str) -> list[str]:
     return [bag]
 
 
-def count_phase(files: list[str]) -> int:
-    """Number of /wing/phase messages (from the summary, without decoding)."""
+def summary_of(path: str):
+    """The MCAP summary section, or None for an unfinished file."""
+    from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
+    with open(path, "rb") as f:
+        try:
+            return make_reader(f).get_summary()
+        except (McapError, EOFError, ValueError, struct.error):
+            return None
+
+
+def count_phase(files: list[str]) -> int:
+    """Number of /wing/phase messages from the summaries (0 if a file has none)."""
     total = 0
     for path in files:
-        with open(path, "rb") as f:
-            summary = make_reader(f).get_summary()
+        summary = summary_of(path)
         if summary is None or summary.statistics is None:
             return 0
         ids = [c.id for c in summary.channels.values() if c.topic == "/wing/phase"]
@@ -52,13 +62,33 @@ def count_phase(files: list[str]) -> int:
     return total
 
 
-def read_bag(files: list[str], collector: Collector) -> dict[str, int]:
-    """Feed every message of the shown topics to the collector; returns counts per topic."""
+def bag_messages(path: str):
+    """(topic, decoded message) of the shown topics. A finished bag is read in log-time order;
+    an unfinished one (recorder killed: no summary) in file order up to its broken tail."""
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
     from mcap_ros2.reader import read_ros2_messages
 
-    for path in files:
+    if summary_of(path) is not None:
         for m in read_ros2_messages(path, topics=list(TOPICS)):
-            collector.add(m.channel.topic, m.ros_msg)
+            yield m.channel.topic, m.ros_msg
+        return
+    with open(path, "rb") as f:
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+        try:
+            for m in read_ros2_messages(reader, topics=list(TOPICS), log_time_order=False):
+                yield m.channel.topic, m.ros_msg
+        except (McapError, EOFError, ValueError, struct.error) as e:
+            why = str(e) or type(e).__name__
+            print(f"view: {path} ends early (unfinished recording?): {why}", file=sys.stderr)
+
+
+def read_bag(files: list[str], collector: Collector) -> dict[str, int]:
+    """Feed every message of the shown topics to the collector; returns counts per topic."""
+    for path in files:
+        for topic, msg in bag_messages(path):
+            collector.add(topic, msg)
     return {t: n for t, n in collector.received.items() if n}
 
 
