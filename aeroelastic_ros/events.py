@@ -48,7 +48,10 @@ def _number(d: dict, key: str, lo: float, hi: float, lo_open: bool, eid) -> floa
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise EventError(f"field '{key}' = {v!r} is not a number", eid)
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise EventError(f"field '{key}' is too large", eid) from None
     if not math.isfinite(x) or x > hi or x < lo or (lo_open and x == lo):
         raise EventError(
             f"field '{key}' = {v!r} out of range {'(' if lo_open else '['}{lo:g}, {hi:g}]", eid
@@ -63,7 +66,10 @@ def _refuse_constant(name: str):
 def parse_event(text: str | bytes) -> Event:
     """Validate one event document; raises :class:`EventError` with the reason."""
     if isinstance(text, bytes):
-        text = text.decode("utf-8", errors="strict")
+        try:
+            text = text.decode("utf-8", errors="strict")
+        except UnicodeDecodeError as e:
+            raise EventError(f"not UTF-8: {e.reason} at byte {e.start}") from None
     if len(text) > MAX_BYTES:
         raise EventError(f"event is {len(text)} bytes, larger than {MAX_BYTES}")
     try:
@@ -72,7 +78,7 @@ def parse_event(text: str | bytes) -> Event:
         raise EventError(f"not valid JSON: {e}") from None
     if not isinstance(d, dict):
         raise EventError("event must be a JSON object")
-    eid = d.get("id") if isinstance(d.get("id"), str) and _ID.match(d.get("id", "")) else None
+    eid = d.get("id") if isinstance(d.get("id"), str) and _ID.fullmatch(d["id"]) else None
     if d.get("schema") != SCHEMA:
         raise EventError(f"field 'schema' = {d.get('schema')!r}, expected {SCHEMA!r}", eid)
     unknown = sorted(set(d) - _FIELDS)
@@ -106,7 +112,11 @@ def parse_event(text: str | bytes) -> Event:
 def make_event(**fields) -> Event:
     """Build an event and check it by the same rules the simulator applies."""
     ev = Event(**fields)
-    return parse_event(ev.to_json())
+    try:
+        text = ev.to_json()
+    except (ValueError, TypeError) as e:  # NaN/inf (allow_nan=False) or a non-JSON value
+        raise EventError(f"event cannot be encoded: {e}", fields.get("id")) from None
+    return parse_event(text)
 
 
 def feedback(event_id, accepted: bool, reason: str, **extra) -> str:
