@@ -93,8 +93,10 @@ def make_pulse(args):
         return Blast(amplitude=args.amplitude, tau_p=args.tau_p, r=r, tau0=args.tau0)
     if args.r is not None:
         raise ValueError(f"parameter 'r' applies to blast and sonic_boom, not to {k}")
-    if k == "gust_1cos":
-        return Gust1Cos(amplitude=args.amplitude, tau_p=args.tau_p, tau0=args.tau0)
+    if k == "gust_1cos":  # with --tau-w < 1 the traveling 1-cosine gust of Fig. 5
+        return Gust1Cos(
+            amplitude=args.amplitude, tau_p=args.tau_p, tau0=args.tau0, tau_w=args.tau_w
+        )
     tau_w = args.tau_w if k == "gust_traveling" else 1.0
     return GustSharp(amplitude=args.amplitude, tau0=args.tau0, tau_w=tau_w)
 

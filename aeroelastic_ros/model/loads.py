@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .params import _is_real
+
 
 def _check(name: str, value, lo=None, hi=None, lo_open=True, hi_open=False) -> float:
     """A finite float within (lo, hi] (ends as given), or ValueError naming all three."""
@@ -25,7 +27,7 @@ def _check(name: str, value, lo=None, hi=None, lo_open=True, hi_open=False) -> f
         f"{'(' if lo_open else '['}{'-inf' if lo is None else f'{lo:g}'}, "
         f"{'inf' if hi is None else f'{hi:g}'}{')' if hi_open else ']'}"
     )
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if not _is_real(value):
         raise ValueError(f"parameter '{name}' = {value!r} is invalid (wrong type): allowed {rng}")
     try:
         x = float(value)

@@ -15,8 +15,11 @@ Every bad value raises ``ValueError`` naming the parameter, its value and the al
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from .modes import BETA1
 
@@ -29,6 +32,11 @@ def _to_float(value: int | float) -> float:
         return float(value)
     except OverflowError:
         return math.inf if value > 0 else -math.inf
+
+
+def _is_real(value) -> bool:
+    """A real number (Python or numpy), but not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
 
 @dataclass(frozen=True)
@@ -77,13 +85,13 @@ class Spec:
                     value = float(value)
                 except ValueError:
                     raise bad("unknown keyword") from None
-            if isinstance(value, bool) or not isinstance(value, int | float):
+            if not _is_real(value):
                 raise bad("wrong type")
             x = _to_float(value)
             if not math.isfinite(x) or not (0.0 < x <= 4.0 * math.pi):
                 raise bad()
             return x
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        if not _is_real(value):
             raise bad("wrong type")
         x = _to_float(value)
         if not math.isfinite(x):
