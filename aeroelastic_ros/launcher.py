@@ -178,6 +178,42 @@ class Launch:
             self.stop()
 
 
+def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None) -> list[str]:
+    """Wait until the nodes ``names`` are on the ROS graph (or have exited); returns the absent.
+
+    Uses a short-lived rclpy node in the children's domain (discovery range from this process's
+    environment). Without rclpy nothing is waited for.
+    """
+    try:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+    except ImportError:
+        return list(names)
+    dom = env.get("ROS_DOMAIN_ID", "")
+    ctx = rclpy.Context()
+    rclpy.init(
+        context=ctx,
+        domain_id=int(dom) if dom.isdigit() else None,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    try:
+        node = rclpy.create_node(
+            "_aeroelastic_launcher",
+            context=ctx,
+            enable_rosout=False,
+            start_parameter_services=False,
+        )
+        end = time.monotonic() + timeout
+        while True:
+            seen = set(node.get_node_names())
+            absent = [n for n in names if n not in seen and launch.procs[n].poll() is None]
+            if not absent or time.monotonic() > end or (cancel is not None and cancel.is_set()):
+                return absent
+            time.sleep(0.1)
+    finally:
+        ctx.try_shutdown()
+
+
 def start_nodes(
     config,
     nodes=NODES,
@@ -187,21 +223,38 @@ def start_nodes(
     bin_dir=None,
     output=None,
     domain: int | None = None,
+    ready_timeout: float = 20.0,
+    cancel: threading.Event | None = None,
 ) -> Launch:
     """Start each node that exists as a child process; those that do not are reported, skipped.
 
+    The sim-time nodes start first; the simulator (which starts the clock) only once they are on
+    the ROS graph (at most ``ready_timeout`` s; 0: all at once), so none misses the start.
     ``env`` is the base environment (default ``os.environ``); ``output`` a text stream for the
-    prefixed lines (default stdout); ``bin_dir`` where the executables are (default the venv's).
+    prefixed lines (default stdout); ``bin_dir`` where the executables are (default the venv's);
+    ``cancel`` an event that ends the wait early.
     """
     launch = Launch(output)
     env = child_env(env, domain)
+    todo = []
     for name in nodes:
         why = missing(name, bin_dir)
         if why:
             launch.skipped[name] = why
             launch.say("launcher", f"{name}: skipped: {why}")
-            continue
+        else:
+            todo.append(name)
+    followers = [n for n in todo if n not in OWN_CLOCK]
+    for name in followers:
         launch._start(name, command(name, config, extra_args, bin_dir), env)
+    clocks = [n for n in todo if n in OWN_CLOCK]
+    if clocks and followers and ready_timeout > 0:
+        absent = wait_on_graph(launch, followers, env, ready_timeout, cancel)
+        if absent:
+            launch.say("launcher", f"not on the ROS graph yet: {', '.join(absent)}")
+    if cancel is None or not cancel.is_set():
+        for name in clocks:
+            launch._start(name, command(name, config, extra_args, bin_dir), env)
     if launch.procs:
         launch.say("launcher", f"started {', '.join(launch.procs)}")
     return launch
@@ -223,6 +276,19 @@ def _parser() -> argparse.ArgumentParser:
         "--bin-dir",
         help="where the node executables are (default: the venv's bin; "
         "for a colcon install: install/aeroelastic_ros/lib/aeroelastic_ros)",
+    )
+    p.add_argument(
+        "--keep-going",
+        action="store_true",
+        help="keep the other nodes running when one fails (the exit code still says so)",
+    )
+    p.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="start the simulator once the other nodes are on the ROS graph, waiting at most "
+        "S seconds (0: start all at once; default 20)",
     )
     return p
 
@@ -257,6 +323,13 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
+    if not 0.0 <= args.ready_timeout <= 3600.0:
+        print(
+            f"aeroelastic-ros run: error: --ready-timeout {args.ready_timeout} out of range "
+            "[0, 3600]",
+            file=sys.stderr,
+        )
+        return 2
     if args.bin_dir is not None and not Path(args.bin_dir).is_dir():
         print(
             f"aeroelastic-ros run: error: --bin-dir {args.bin_dir} is not a directory",
@@ -270,15 +343,23 @@ def main(argv=None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             handlers[sig] = signal.signal(sig, lambda *_: stop.set())
     try:
-        launch = start_nodes(args.config, nodes, extra, bin_dir=args.bin_dir, domain=args.domain)
+        launch = start_nodes(
+            args.config,
+            nodes,
+            extra,
+            bin_dir=args.bin_dir,
+            domain=args.domain,
+            ready_timeout=args.ready_timeout,
+            cancel=stop,
+        )
         if not launch.procs:
             launch.say("launcher", "nothing to start")
             return 1
         failed = False
         while not stop.wait(0.1):
             exits = launch.poll_exits()
-            if any(rc != 0 for rc in exits.values()):
-                failed = True
+            failed = failed or any(rc != 0 for rc in exits.values())
+            if failed and not args.keep_going:
                 break
             if len(launch.exited_alone) == len(launch.procs):
                 break

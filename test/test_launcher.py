@@ -98,9 +98,10 @@ def test_prefixed_output_environment_skip_and_clean_stop(tmp_path, cfg):
         bin_dir=bin_dir,
         output=out,
         domain=42,
+        ready_timeout=0,
     )
     try:
-        assert launch.names == ["simulator", "pulse_injector"]
+        assert launch.names == ["pulse_injector", "simulator"]  # the clock source last
         assert "not found" in launch.skipped["recorder"]
         assert wait_for(lambda: out.getvalue().count("ready") == 2), out.getvalue()
         assert launch.alive()
@@ -134,9 +135,17 @@ def test_children_ignoring_sigint_are_escalated_and_counted_as_failed(tmp_path, 
     bin_dir = fake_bin(tmp_path, simulator="good", flutter_monitor="stubborn", recorder="deaf")
     out = io.StringIO()
     launch = launcher.start_nodes(
-        cfg, ["simulator", "flutter_monitor", "recorder"], bin_dir=bin_dir, output=out
+        cfg,
+        ["simulator", "flutter_monitor", "recorder"],
+        bin_dir=bin_dir,
+        output=out,
+        ready_timeout=1.0,
     )
     assert wait_for(lambda: out.getvalue().count("ready") == 3), out.getvalue()
+    # The fakes never join the ROS graph: the simulator starts after the wait gives up.
+    lines = out.getvalue().splitlines()
+    waited = lines.index("[launcher] not on the ROS graph yet: flutter_monitor, recorder")
+    assert waited < min(i for i, x in enumerate(lines) if x.startswith("[simulator]"))
     rc = launch.stop(sigint_timeout=1.0, sigterm_timeout=1.0)
     assert rc == 1
     assert launch.escalated == {"flutter_monitor": "SIGTERM", "recorder": "SIGKILL"}
@@ -159,17 +168,47 @@ def _run_launcher(args, env=None):
 
 def test_main_stops_everything_when_a_child_fails(tmp_path, cfg):
     bin_dir = fake_bin(tmp_path, simulator="good", recorder="fail")
-    p = _run_launcher([cfg, "--nodes", "simulator,recorder", "--bin-dir", bin_dir])
+    p = _run_launcher(
+        [cfg, "--nodes", "simulator,recorder", "--bin-dir", bin_dir, "--ready-timeout", "0"]
+    )
     out, _ = p.communicate(timeout=30)
     assert p.returncode == 1, out
     assert "[launcher] recorder exited with code 3" in out
     assert "[launcher] failed: recorder (code 3)" in out
 
 
+def test_keep_going_leaves_the_others_running(tmp_path, cfg):
+    bin_dir = fake_bin(tmp_path, simulator="good", recorder="fail")
+    p = _run_launcher(
+        [
+            cfg,
+            "--nodes",
+            "simulator,recorder",
+            "--bin-dir",
+            bin_dir,
+            "--ready-timeout",
+            "0",
+            "--keep-going",
+        ]
+    )
+    lines = []
+    for line in p.stdout:
+        lines.append(line.rstrip())
+        if "[launcher] recorder exited with code 3" in lines and "[simulator] ready" in lines:
+            break
+    time.sleep(0.5)
+    assert p.poll() is None, lines  # still running the simulator
+    p.send_signal(signal.SIGINT)
+    rest, _ = p.communicate(timeout=30)
+    lines += rest.splitlines()
+    assert p.returncode == 1 and "[simulator] bye" in lines, lines
+    assert "[launcher] failed: recorder (code 3)" in lines
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_main_stops_all_children_cleanly_on_a_signal(tmp_path, cfg, sig):
     bin_dir = fake_bin(tmp_path, simulator="good", pulse_injector="good", rerun_bridge="good")
-    p = _run_launcher([cfg, "--bin-dir", bin_dir])
+    p = _run_launcher([cfg, "--bin-dir", bin_dir, "--ready-timeout", "0"])
     lines = []
     for line in p.stdout:
         lines.append(line.rstrip())
@@ -228,3 +267,42 @@ def test_main_with_the_real_pulse_injector(cfg, ros_env):
     start = next(x for x in lines if "waiting for /clock" in x)
     assert start.startswith("[pulse_injector] [INFO]") and "period_s=2," in start, start
     assert not any("Traceback" in x for x in lines), lines
+
+
+def test_start_nodes_runs_simulator_and_injector_together(ros_env):
+    """The API the main job uses: the real simulator accepts the injector's scheduled event."""
+    if launcher.missing("simulator"):
+        pytest.skip(f"simulator: {launcher.missing('simulator')}")
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("probe_launcher", context=ctx)
+    seen = {}
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: seen.update({s.name: {v.key: v.value for v in s.values} for s in m.status}),
+        10,
+    )
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    threading.Thread(target=ex.spin, daemon=True).start()
+    out = io.StringIO()
+    launch = launcher.start_nodes(
+        ROOT / "config" / "default.yaml", ["simulator", "pulse_injector"], env=ros_env, output=out
+    )
+    try:
+        key = "pulse_injector: events"
+        ok = wait_for(lambda: seen.get(key, {}).get("accepted") == "1", timeout=30.0)
+        assert ok, (seen, out.getvalue()[-3000:])
+        assert launch.alive(), out.getvalue()[-3000:]
+        assert seen[key]["sent"] == "1" and seen[key]["refused"] == "0"
+    finally:
+        launch.stop()
+        ex.shutdown()
+        node.destroy_node()
+        ctx.try_shutdown()
+    assert not launch.alive()
