@@ -279,7 +279,7 @@ def test_deep_nesting_is_refused_not_a_recursion_error():
     assert parse_or_refuse(f'{{"schema": "{SCHEMA}", "id": "a", "amplitude": {nested}}}') is None
 
 
-# --- found by the properties above (reported to the lead; events.py is theirs) ------------
+# --- regressions found by the properties above (fixed in events.py, ab0a02c) ---------------
 
 
 def test_bytes_that_are_not_utf8_are_refused_with_event_error():

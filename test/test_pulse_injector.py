@@ -175,11 +175,12 @@ def injector(tmp_path, ros_env, probe):
     """Start the installed executable with the given parameters; stop it with SIGINT."""
     procs = []
 
-    def start(params: dict):
+    def start(params: dict, sim_time: bool = True):
         cfg = tmp_path / "injector.yaml"
         cfg.write_text(yaml.safe_dump({"pulse_injector": {"ros__parameters": params}}))
         log = open(tmp_path / "injector.log", "w")
-        cmd = [str(EXE), "--ros-args", "--params-file", str(cfg), "-p", "use_sim_time:=true"]
+        cmd = [str(EXE), "--ros-args", "--params-file", str(cfg)]
+        cmd += ["-p", f"use_sim_time:={str(sim_time).lower()}"]
         proc = subprocess.Popen(cmd, env=ros_env, stdout=log, stderr=subprocess.STDOUT)
         procs.append((proc, log))
         node = probe.node
@@ -372,6 +373,24 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     assert wait_for(lambda: any(e.kind == "sonic_boom" for _, e in _parsed(probe)))
     new = [e for _, e in _parsed(probe)[n_before:]]
     assert [(e.kind, e.t_start, e.tau_p) for e in new] == [("sonic_boom", 3.0, 12.0)]
+
+
+def test_without_sim_time_events_go_out_without_t_start(injector, probe):
+    """No use_sim_time: times count from the injector's start; the simulator applies the event
+    at its next step, so none carries t_start."""
+    from std_srvs.srv import Trigger
+
+    injector(_params(**_schedule(("gust_sharp", 0.2, 0.5, 1.0, 1.0))), sim_time=False)
+    assert wait_for(lambda: len(probe.received()) == 1)
+    fire = probe.node.create_client(Trigger, "/pulse_injector/fire")
+    assert fire.wait_for_service(timeout_sec=10.0)
+    r = _call(probe.node, fire, Trigger.Request())
+    assert r.success, r.message
+    assert wait_for(lambda: len(probe.received()) == 2)
+    (_, first), (_, second) = _parsed(probe)
+    assert (first.kind, first.amplitude, first.t_start) == ("gust_sharp", 0.5, None)
+    assert (second.kind, second.t_start) == ("blast", None) and second.id != first.id
+    assert events.parse_event(r.message) == second
 
 
 BAD_START = [
