@@ -46,6 +46,7 @@ pulse_injector:
     demand_tau_p: 15.0
     demand_tau_w: 1.0
     demand_lead_s: 0.05           # on-demand events start this far ahead of the sim clock
+    send_ahead_s: 1.0             # scheduled/periodic events are sent this long before they start
 flutter_monitor:
   ros__parameters: {}
 recorder:
