@@ -3,13 +3,13 @@
 ``aeroelastic-ros replay BAG [--rate R] [--clock] [--topics T ...] [--loop]``, or
 ``python -m aeroelastic_ros.bag.replay BAG``. Message ``i`` goes out at
 ``start + (log_time_i - log_time_0) / rate`` on the wall clock; with ``--clock``, ``/clock``
-carries the bag's log time at 100 Hz (``--clock-hz``). A background thread decodes chunks ahead
-so that decompressing one does not delay the messages around it.
+carries the bag's log time at 100 Hz (``--clock-hz``). Messages go out in file order (the
+recorder's receive order); chunks are decoded lazily, one record at a time.
 """
 
 import argparse
 import math
-import queue
+import os
 import signal
 import sys
 import threading
@@ -19,10 +19,7 @@ from aeroelastic_ros.bag import definitions
 from aeroelastic_ros.bag.qos import replay_qos
 from aeroelastic_ros.bag.reader import Bag
 
-BATCH = 256
-QUEUE_BATCHES = 64
 ACK_TIMEOUT_S = 5.0
-_END = object()
 
 
 class ReplayError(ValueError):
@@ -71,34 +68,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--delay", type=_non_negative, default=0.0, metavar="S", help="sleep S s before playing"
     )
     return p
-
-
-def _put(out: queue.Queue, item, done: threading.Event) -> bool:
-    while not done.is_set():
-        try:
-            out.put(item, timeout=0.1)
-            return True
-        except queue.Full:
-            pass
-    return False
-
-
-def _prefetch(bag: Bag, topics, out: queue.Queue, done: threading.Event) -> None:
-    """Read messages ahead in batches of (topic, log_time, data); ``_END`` at the end."""
-    try:
-        batch = []
-        for m in bag.messages(topics):
-            batch.append((m.channel.topic, m.log_time, m.data))
-            if len(batch) >= BATCH:
-                if not _put(out, batch, done):
-                    return
-                batch = []
-        if batch and not _put(out, batch, done):
-            return
-    except Exception as exc:  # re-raised by the player thread
-        _put(out, exc, done)
-        return
-    _put(out, _END, done)
 
 
 class Player:
@@ -166,46 +135,25 @@ class Player:
             time.sleep(min(max(wake - now, 0), 100_000_000) / 1e9)
 
     def play_once(self) -> bool:
-        """One pass over the bag. False if stopped early."""
-        batches: queue.Queue = queue.Queue(maxsize=QUEUE_BATCHES)
-        done = threading.Event()
-        reader = threading.Thread(
-            target=_prefetch,
-            args=(self.bag, list(self.publishers), batches, done),
-            daemon=True,
-        )
-        reader.start()
+        """One pass over the bag, in file (= receive) order. False if stopped early."""
         rate = self.args.rate
         first_log = None
         start_ns = 0
-        try:
-            while not self.stop.is_set():
-                try:
-                    batch = batches.get(timeout=0.1)
-                except queue.Empty:
-                    continue
-                if batch is _END:
-                    return True
-                if isinstance(batch, Exception):
-                    raise batch
-                for topic, log_time, data in batch:
-                    if first_log is None:
-                        first_log = log_time
-                        start_ns = time.monotonic_ns()
-                        self._next_clock = start_ns
-                    target = start_ns + int((log_time - first_log) / rate)
-                    self._sleep_until(target, start_ns, first_log)
-                    if self.stop.is_set():
-                        return False
-                    self.publishers[topic].publish(data)
-                    late = time.monotonic_ns() - target
-                    self.max_late_ns = max(self.max_late_ns, late)
-                    self.late_1ms += late > 1_000_000
-                    self.published += 1
-            return False
-        finally:
-            done.set()
-            reader.join(timeout=1.0)
+        for m in self.bag.messages(list(self.publishers), file_order=True):
+            if first_log is None:
+                first_log = m.log_time
+                start_ns = time.monotonic_ns()
+                self._next_clock = start_ns
+            target = start_ns + int((m.log_time - first_log) / rate)
+            self._sleep_until(target, start_ns, first_log)
+            if self.stop.is_set():
+                return False
+            self.publishers[m.channel.topic].publish(m.data)
+            late = time.monotonic_ns() - target
+            self.max_late_ns = max(self.max_late_ns, late)
+            self.late_1ms += late > 1_000_000
+            self.published += 1
+        return not self.stop.is_set()
 
     def wait_acked(self, timeout_s: float) -> None:
         from rclpy.duration import Duration
@@ -266,6 +214,10 @@ def main(argv=None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    # Fast DDS publishes asynchronously by default: a lagging sender thread then batches each
+    # writer's samples and the topics' relative order on the wire is lost. Synchronous
+    # publishing sends in the bag's order, at the time the player chose (override: set it).
+    os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("replay")
     player = Player(node, bag, args)
@@ -274,8 +226,6 @@ def main(argv=None) -> int:
         player.stop.set()
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    switch_interval = sys.getswitchinterval()
-    sys.setswitchinterval(0.0005)  # the player thread gets the GIL back promptly
     log = node.get_logger()
     try:
         if args.wait_subscribers > 0 and not player.wait_for_subscribers(args.wait_subscribers):
@@ -295,7 +245,6 @@ def main(argv=None) -> int:
         )
         return 0
     finally:
-        sys.setswitchinterval(switch_interval)
         for s, handler in previous.items():
             signal.signal(s, handler)
         node.destroy_node()
