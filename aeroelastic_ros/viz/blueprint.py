@@ -48,7 +48,7 @@ def make_blueprint(*, follow: bool = True) -> rrb.Blueprint:
         line_grid=rrb.LineGrid3D(visible=False),
         eye_controls=rrb.EyeControls3D(
             kind=rrb.Eye3DKind.Orbital,
-            position=(2.7, -2.7, 2.0),
+            position=(3.2, -3.2, 2.4),
             look_target=(0.0, 0.0, 0.0),
             eye_up=(0.0, 0.0, 1.0),
         ),

@@ -89,7 +89,7 @@ class Chart:
     def x_ticks(self, n: int = 6) -> np.ndarray:
         return nice_ticks(*self.x_range, n)
 
-    def y_ticks(self, n: int = 5) -> np.ndarray:
+    def y_ticks(self, n: int = 6) -> np.ndarray:
         return nice_ticks(*self.y_range, n)
 
     def frame(self) -> list[np.ndarray]:
@@ -124,23 +124,22 @@ class Chart:
         xt, yt = self.x_ticks(), self.y_ticks()
         xs = xt[1] - xt[0] if len(xt) > 1 else 1.0
         ys = yt[1] - yt[0] if len(yt) > 1 else 1.0
-        off = 0.04 * self.height
+        off = 0.02 * self.height  # rerun draws a point's label a little below the point
         for x in xt:
             u = self.to_view([x], [self.y_range[0]])[0]
             pos.append([u[0], u[1] + off])
             text.append(tick_text(x, xs))
         for y in yt:
             u = self.to_view([self.x_range[0]], [y])[0]
-            pos.append([u[0] - 0.09 * self.width, u[1] - 0.03 * self.height])
+            pos.append([u[0] - 0.09 * self.width, u[1] - 0.06 * self.height])
             text.append(tick_text(y, ys))
         return np.asarray(pos, dtype=float), text
 
     def axis_title_positions(self) -> np.ndarray:
         """Anchors of the x title (below the tick labels) and the y title (above the box)."""
-        return np.array(
-            [[self.width / 2, self.height * 1.13], [0.05 * self.width, -0.1 * self.height]]
-        )
+        w, h = self.width, self.height
+        return np.array([[w / 2, h * 1.16], [0.2 * w, -0.2 * h]])
 
     def bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """View x and y ranges that show the box with its labels."""
-        return (-0.16 * self.width, 1.04 * self.width), (-0.17 * self.height, 1.24 * self.height)
+        return (-0.16 * self.width, 1.04 * self.width), (-0.26 * self.height, 1.32 * self.height)

@@ -6,14 +6,14 @@ import numpy as np
 
 from .paths import NO_VERDICT_COLOR, STATE_COLORS
 
-# Stops of matplotlib's viridis, enough for a smooth linear ramp.
+# Blue -> cyan -> green -> yellow -> orange: every stop bright enough on a dark background.
 _RAMP = np.array(
     [
-        [68, 1, 84],
-        [59, 82, 139],
-        [33, 145, 140],
-        [94, 201, 98],
-        [253, 231, 37],
+        [70, 120, 240],
+        [40, 200, 210],
+        [110, 215, 90],
+        [245, 205, 50],
+        [245, 110, 40],
     ],
     dtype=float,
 )

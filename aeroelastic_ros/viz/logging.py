@@ -27,7 +27,7 @@ from .paths import (
     VW,
 )
 
-LINE_RADIUS_UI = -1.5  # negative radius = screen points, independent of the phase-space scale
+LINE_RADIUS_UI = -2.0  # negative radius = screen points, independent of the phase-space scale
 BRANCH_COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (148, 103, 189), (140, 86, 75)]
 GRID_COLOR = (90, 90, 90)
 FRAME_COLOR = (200, 200, 200)
@@ -120,17 +120,9 @@ def log_phase_trajectory(rec: rr.RecordingStream, t, points, colors, seg_len: in
 
 
 def phase_box(lo, hi) -> tuple[np.ndarray, np.ndarray]:
-    """Tick-rounded box [lo, hi] around the data extents, every side non-empty."""
-    lo = np.asarray(lo, dtype=float)
-    hi = np.asarray(hi, dtype=float)
-    out_lo, out_hi = np.empty(3), np.empty(3)
-    for k in range(3):
-        a, b = padded_range([lo[k], hi[k]], pad=0.05)
-        ticks = nice_ticks(a, b, 4)
-        step = ticks[1] - ticks[0] if len(ticks) > 1 else 1.0
-        out_lo[k] = math.floor(a / step + 1e-9) * step
-        out_hi[k] = math.ceil(b / step - 1e-9) * step
-    return out_lo, out_hi
+    """The data extents widened by 5 % per axis, every side non-empty."""
+    pairs = [padded_range([a, b], pad=0.05) for a, b in zip(lo, hi, strict=True)]
+    return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
 def log_phase_axes(rec: rr.RecordingStream, lo, hi) -> None:
@@ -144,39 +136,41 @@ def log_phase_axes(rec: rr.RecordingStream, lo, hi) -> None:
         recording=rec,
     )
     names = ["ξ = h/b", "ξ' = dξ/dτ", "N"]
-    # axis k runs along the box edge through lo, offset outward in the other two directions
+    # ξ along the front bottom edge, ξ' along the right bottom edge, N up the front left edge
+    # (the eye looks from +ξ, -ξ', +N); labels sit just outside the box
+    span = hi - lo
+    bases = [lo.copy(), np.array([hi[0], lo[1], lo[2]]), lo.copy()]
+    outward = [np.array([0, -1, -1]), np.array([1, 0, -1]), np.array([-1, -1, 0])]
     axis_strips, label_pos, labels = [], [], []
     for k in range(3):
-        end = lo.copy()
+        base, out = bases[k], 0.07 * outward[k] * span
+        end = base.copy()
         end[k] = hi[k]
-        axis_strips.append(np.array([lo, end]))
-        ticks = nice_ticks(lo[k], hi[k], 4)
+        axis_strips.append(np.array([base, end]))
+        ticks = nice_ticks(lo[k], hi[k], 5)
         step = ticks[1] - ticks[0] if len(ticks) > 1 else 1.0
-        out = np.zeros(3)
-        for j in range(3):
-            if j != k:
-                out[j] = -0.08 * (hi[j] - lo[j])
         for v in ticks:
-            q = lo.copy() + out
+            if min(v - lo[k], hi[k] - v) < 0.12 * span[k]:
+                continue  # corners free of tick labels: axes meet there, titles sit there
+            q = base + out
             q[k] = v
             label_pos.append(q)
             labels.append(tick_text(v, step))
-        title = lo.copy() + 2.6 * out
-        title[k] = centre[k]
+        title = base + 1.5 * out
+        title[k] = hi[k] + 0.1 * span[k]
         label_pos.append(title)
         labels.append(names[k])
-    corner = np.array([[lo[0], hi[0]], [lo[1], hi[1]], [lo[2], hi[2]]])
-    edges = []
+    corner = np.array([lo, hi]).T
+    edges = []  # all 12 edges of the box, faint (the axes are drawn over three of them)
     for k in range(3):
+        i, j = [m for m in range(3) if m != k]
         for a in (0, 1):
             for b in (0, 1):
-                i, j = [m for m in range(3) if m != k]
-                p0, p1 = np.empty(3), np.empty(3)
-                p0[i] = p1[i] = corner[i][a]
-                p0[j] = p1[j] = corner[j][b]
-                p0[k], p1[k] = lo[k], hi[k]
-                if a or b:
-                    edges.append(np.array([p0, p1]))
+                p0 = np.empty(3)
+                p0[i], p0[j], p0[k] = corner[i][a], corner[j][b], lo[k]
+                p1 = p0.copy()
+                p1[k] = hi[k]
+                edges.append(np.array([p0, p1]))
     rr.log(
         f"{PHASE_AXES}/box",
         rr.LineStrips3D(edges, colors=GRID_COLOR, radii=LINE_RADIUS_UI * 0.4),
@@ -263,15 +257,37 @@ def _log_chart(rec, origin: str, chart: Chart, x_title: str, y_title: str) -> No
     )
 
 
+def label_index(V, y, i: int, avoid=()) -> int:
+    """Where to label branch i: the finite point, in the middle 70 % of V and not within 8 % of
+    the V range of ``avoid`` (the marker lines), farthest (relative to the y span) from every
+    other branch."""
+    y = np.asarray(y, dtype=float)
+    span = np.nanmax(y) - np.nanmin(y) if np.isfinite(y).any() else 1.0
+    span = span if span > 0 else 1.0
+    others = np.delete(y, i, axis=0)
+    gap = np.nanmin(np.abs(others - y[i]), axis=0) / span if len(others) else np.ones(y.shape[1])
+    gap = np.where(np.isfinite(gap), gap, 1.0)
+    n = y.shape[1]
+    ok = np.isfinite(y[i]) & (np.arange(n) >= 0.15 * n) & (np.arange(n) <= 0.85 * n)
+    V = np.asarray(V, dtype=float)
+    for x in avoid:
+        if x is not None and math.isfinite(x):
+            ok &= np.abs(V - x) > 0.08 * (V[-1] - V[0])
+    if not ok.any():
+        ok = np.isfinite(y[i])
+    return int(np.argmax(np.where(ok, gap, -1.0)))
+
+
 def _log_markers(rec, origin: str, chart: Chart, V_F: float, current_V: float) -> None:
     strips, colors, pos, labels = [], [], [], []
-    for x, color, name in ((V_F, V_F_COLOR, "V_F"), (current_V, V_NOW_COLOR, "V")):
+    marks = ((V_F, V_F_COLOR, "V_F", 0.0), (current_V, V_NOW_COLOR, "V now", 0.82))
+    for x, color, name, at in marks:
         line = chart.vline(x)
         if line is None:
             continue
         strips.append(line)
         colors.append(color)
-        pos.append([line[0][0], line[1][1] + 0.06 * chart.height])
+        pos.append([line[0][0], at * chart.height])
         labels.append(f"{name} = {x:.3g}")
     if strips:
         rr.log(
@@ -342,9 +358,12 @@ def log_flutter_diagram(
             colors += [color] * len(parts)
             if parts:
                 tags.append(names[i] if i < len(names) else f"branch {i + 1}")
-                longest = max(parts, key=len)
-                anchor = longest[int(0.8 * (len(longest) - 1))]
-                tag_pos.append(anchor + np.array([0.0, -0.05 * chart.height]))
+                k = label_index(V, y, i, avoid=(V_F, current_V))
+                anchor = chart.to_view([V[k]], [row[k]])[0]
+                # below the curve in the upper half of the box, above it in the lower half
+                below = anchor[1] < 0.5 * chart.height
+                shift = 0.03 if below else -0.13
+                tag_pos.append(anchor + np.array([0.0, shift * chart.height]))
                 tag_colors.append(color)
         if origin == VG:
             zero = chart.hline(0.0)
