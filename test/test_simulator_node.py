@@ -23,6 +23,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -420,3 +421,35 @@ def test_flutter_boundary_limit_stop_and_reset(run_sim, config_dir):
         )  # fmt: skip
     finally:
         pr.close()
+
+
+def test_non_finite_state_stops_without_publishing(config_dir):
+    """In process (the real node class, not started): a NaN state is never published."""
+    from aeroelastic_ros.nodes.simulator import Simulator
+
+    args = ["simulator", "--ros-args", "--params-file", os.path.join(config_dir, "goland.yaml")]
+    ctx = rclpy.Context()
+    rclpy.init(args=args, context=ctx)
+    try:
+        sim = Simulator(context=ctx)
+        probe = rclpy.create_node("nan_probe", context=ctx)
+        got = []
+        probe.create_subscription(PointStamped, "/wing/phase", got.append, qos.TELEMETRY)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(probe)
+        wait_for(lambda: sim.pub_phase.get_subscription_count() > 0, 10, "matching")
+        assert sim._advance() and sim.k == 1
+        sim.st.x[0] = float("nan")
+        assert sim._advance() is False and sim.k == 1 and "non-finite" in sim.stopped
+        assert sim._advance() is False  # stays stopped until reset
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and len(got) < 1:
+            ex.spin_once(timeout_sec=0.05)
+        ex.spin_once(timeout_sec=0.2)
+        assert [ns(m.header.stamp) for m in got] == [DT_NS]  # only the finite sample
+        assert all(math.isfinite(m.point.x) for m in got)
+        ex.shutdown()
+        probe.destroy_node()
+        sim.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

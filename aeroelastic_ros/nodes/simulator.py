@@ -107,8 +107,8 @@ class TokenBucket:
 class Simulator(Node):
     """The ``simulator`` node (docs/interfaces.md); :meth:`start` launches the integration."""
 
-    def __init__(self):
-        super().__init__("simulator")
+    def __init__(self, **node_kwargs):
+        super().__init__("simulator", **node_kwargs)
         self.wing: Wing = ros_params.declare_wing(self)
         self.cfg = ros_params.declare_specs(self, NODE_SPECS, NODE_DYNAMIC)
         unknown = ros_params.unknown_overrides(self)
@@ -283,7 +283,7 @@ class Simulator(Node):
             x = self.st.advance()
             self._apply_due(t_next, strict=False)
             y = self.st.outputs()
-            if not (np.isfinite(y).all() and np.isfinite(x).all()):
+            if not math.isfinite(float(y @ y + x @ x)):  # NaN, inf (or beyond 1e154)
                 self.stopped = f"non-finite state at t = {t_next:.6f} s (sample not published)"
                 reason = self.stopped
             else:
