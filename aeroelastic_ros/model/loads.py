@@ -73,7 +73,7 @@ class Load:
 
     start: float
     end: float
-    tau_w: float = 1.0
+    tau_w: float | None = None  # gusts: the indicial function they need; None: no gust input
 
     def breakpoints(self) -> tuple[float, ...]:
         return (self.start, self.end)

@@ -111,7 +111,15 @@ class Stepper:
         self.x = x1
 
     def add_load(self, load: Load) -> None:
-        if load.tau_w != self.model.tau_w:
+        """Add a load; a gust whose τ_w differs from the model's switches the gust function,
+        which is refused while another gust with a different τ_w is still acting."""
+        if load.tau_w is not None and load.tau_w != self.model.tau_w:
+            busy = [ld for ld in self.loads.loads if ld.tau_w is not None and ld.end > self.tau]
+            if busy:
+                raise ValueError(
+                    f"parameter 'tau_w' = {load.tau_w!r} is invalid while a gust with "
+                    f"tau_w = {busy[0].tau_w!r} is acting: allowed {busy[0].tau_w!r} until it ends"
+                )
             self.set_model(self.model.with_gust(load.tau_w))
         self.loads.add(load)
         self._block = None
@@ -170,14 +178,22 @@ class Stepper:
         """All outputs (:data:`OUTPUTS`) at the current τ."""
         return self.model.outputs(self.x, self.input())
 
-    def set_model(self, model: StateSpace, h: float | None = None) -> None:
-        """Switch to another model (new V, Λ or τ_w), keeping h, ḣ, α̇ and the lag states."""
+    @staticmethod
+    def prepare(model: StateSpace, h: float) -> Discrete:
+        """The discretisation :meth:`set_model` needs, formed ahead (e.g. off a real-time loop)."""
+        return _discrete(model, float(h))
+
+    def set_model(self, model: StateSpace, h: float | None = None, disc=None) -> None:
+        """Switch to another model (new V, Λ or τ_w), keeping h, ḣ, α̇ and the lag states;
+        ``disc`` from :meth:`prepare` avoids the matrix exponential here."""
         ratio = self.model.wing.U / model.wing.U
         self.x[2:4] *= ratio
         self._block = None
         self.model = model
         self.h = self.h if h is None else float(h)
-        self.disc = _discrete(model, self.h)
+        if disc is not None and (disc.A is not model.A or abs(disc.h - self.h) > 1e-15 * self.h):
+            raise ValueError("set_model: the prepared discretisation is for another model or h")
+        self.disc = disc if disc is not None else _discrete(model, self.h)
 
     def reset(self) -> None:
         self.x[:] = 0.0
@@ -226,7 +242,7 @@ def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> His
     if not (np.isfinite(h) and h > 0):
         raise ValueError(f"parameter 'h' = {h!r} is invalid: allowed (0, inf)")
     loads = list(loads) if isinstance(loads, list | tuple) else [loads]
-    tau_ws = {ld.tau_w for ld in loads}
+    tau_ws = {ld.tau_w for ld in loads if ld.tau_w is not None}
     if len(tau_ws) > 1:
         raise ValueError("loads with different traveling-gust parameters tau_w in one run")
     if tau_ws and model.tau_w not in tau_ws:
