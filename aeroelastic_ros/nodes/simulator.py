@@ -39,7 +39,6 @@ from std_srvs.srv import Trigger
 
 from .. import events
 from ..model.flutter import flutter
-from ..model.loads import Blast
 from ..model.params import SPECS, Spec, Wing
 from ..model.statespace import OUTPUTS, build
 from ..model.stepping import Stepper
@@ -265,11 +264,7 @@ class Simulator(Node):
                     ev.id, True, "applied; tau_start recomputed after a speed/sweep change",
                     t_start=t_start, tau_start=tau_start,
                 )  # fmt: skip
-            load = events.to_load(ev, tau_start)
-            if isinstance(load, Blast):
-                self.st.loads.add(load)  # the blast does not use the gust function τ_w
-            else:
-                self.st.add_load(load)
+            self.st.add_load(events.to_load(ev, tau_start))  # τ_w clashes refused on acceptance
             self.n["applied"] += 1
 
     def _advance(self) -> bool:
@@ -376,10 +371,11 @@ class Simulator(Node):
                     wing_changes[p.name] = p.value
                 elif p.name in NODE_SPECS:
                     node_changes[p.name] = ros_params.check(NODE_SPECS[p.name], p.value)
-            new_wing = model = None
-            if wing_changes:
+            new_wing = model = disc = None
+            if wing_changes:  # the model and its matrix exponential are formed outside the lock
                 new_wing = self.wing.replace(**wing_changes)
                 model = build(new_wing, self.st.model.tau_w)
+                disc = Stepper.prepare(model, self._h(new_wing))
         except ValueError as e:
             reason = str(e).splitlines()[0]
             self.get_logger().warning(f"parameter change refused: {reason}")
@@ -391,9 +387,9 @@ class Simulator(Node):
             if "max_events_per_s" in node_changes:
                 self.bucket = TokenBucket(node_changes["max_events_per_s"])
             if new_wing is not None:
-                if model.tau_w != self.st.model.tau_w:
-                    model = model.with_gust(self.st.model.tau_w)
-                self.st.set_model(model, self._h(new_wing))
+                if model.tau_w != self.st.model.tau_w:  # a gust arrived meanwhile: rare
+                    model, disc = model.with_gust(self.st.model.tau_w), None
+                self.st.set_model(model, self._h(new_wing), disc)
                 self.wing = new_wing
                 self.gen += 1
                 stamp = self._t(self.k)
@@ -416,7 +412,7 @@ class Simulator(Node):
         self._send_feedback(eid, False, reason)
 
     def _gust_tau_ws(self) -> set:
-        active = {ld.tau_w for ld in self.st.loads.loads if not isinstance(ld, Blast)}
+        active = {ld.tau_w for ld in self.st.loads.loads if ld.tau_w is not None}
         return active | {
             (e.tau_w if e.kind == "gust_traveling" else 1.0)
             for _, _, e, _, _ in self.pending
