@@ -32,6 +32,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.signal import lfilter
 
+from aeroelastic_ros.model.identification import hankel_svd, pencil_poles, residues
+
 QUIET = "quiet"
 UNDETERMINED = "undetermined"
 STABLE = "stable focus"
@@ -42,6 +44,7 @@ VERDICTS = (QUIET, UNDETERMINED, STABLE, LIMIT_CYCLE, UNSTABLE)
 _TWO_PI = 2.0 * math.pi
 _CHUNK = 8192  # samples appended to the buffer at a time by the batch path
 _KEEP = 1 << 17  # at most this many past samples are kept for the windows
+_SCALARS = (float, int, np.floating, np.integer)
 
 
 @dataclass(frozen=True)
@@ -54,19 +57,25 @@ class MonitorParams:
     centre_min_cycles: float = 3.0  # centre: the fitted windows must cover this many cycles
     window_half_cycles: int = 6  # envelope points (two per cycle) in the sliding slope fit
     min_half_cycles: int = 4  # fewer points than this: undetermined
+    fast_half_cycles: int = 3  # growth is also tested on just the latest this many points
+    fast_inflate: bool = True
     period_tolerance: float = 0.25  # (max - min) / mean of the window's periods above this: mixed
     quiet_amplitude: float = 1e-6  # absolute floor on the ξ amplitude
     quiet_snr: float = 10.0  # amplitude below quiet_snr x its white-noise standard error: quiet
+    max_point_se: float = 0.2  # envelope points less certain than this (relative) are not used
     hysteresis_rel: float = 0.1  # an extreme needs a reversal of this fraction of the last swing
     hysteresis_sigma: float = 5.0  # ... and of this many standard deviations of the smoothed noise
     smoothing_ratio: float = 4.0  # trigger low-pass cut-off, in multiples of the cycle frequency
-    initial_period_s: float = 0.1  # period assumed for the trigger low-pass before one is measured
+    initial_period_s: float = 0.05  # period assumed for the trigger low-pass before one is measured
     min_period_s: float = 0.005  # shorter "cycles" are noise and ignored
     max_period_s: float = 20.0  # longer cycles restart the history
     max_gap_s: float = 0.25  # a gap between samples longer than this restarts the monitor
     stale_periods: float = 3.0  # no extreme for this many periods: quiet
     noise_memory_samples: float = 1000.0  # time constant (samples) of the noise-level estimate
     max_fit_samples: int = 2000  # longer windows are fitted on every k-th sample
+    pencil_order: int = 6  # exponentials in the matrix-pencil check of a growth call
+    mix_ratio: float = 0.2  # a second mode this strong forbids a growth call on < min points
+    pencil_samples_per_period: float = 16.0  # its decimation
 
     def __post_init__(self):
         checks = {
@@ -76,9 +85,11 @@ class MonitorParams:
             "centre_min_cycles": 1.0 <= self.centre_min_cycles <= 100.0,
             "window_half_cycles": 3 <= self.window_half_cycles <= 1000,
             "min_half_cycles": 3 <= self.min_half_cycles <= self.window_half_cycles,
+            "fast_half_cycles": 3 <= self.fast_half_cycles <= self.window_half_cycles,
             "period_tolerance": 0.0 < self.period_tolerance <= 10.0,
             "quiet_amplitude": 0.0 < self.quiet_amplitude < math.inf,
             "quiet_snr": 0.0 <= self.quiet_snr <= 1e6,
+            "max_point_se": 0.0 < self.max_point_se < math.inf,
             "hysteresis_rel": 0.0 <= self.hysteresis_rel < 1.0,
             "hysteresis_sigma": 0.0 <= self.hysteresis_sigma <= 100.0,
             "smoothing_ratio": 1.0 <= self.smoothing_ratio <= 1e6,
@@ -89,6 +100,9 @@ class MonitorParams:
             "stale_periods": 1.0 <= self.stale_periods < math.inf,
             "noise_memory_samples": 1.0 <= self.noise_memory_samples <= 1e9,
             "max_fit_samples": 16 <= self.max_fit_samples <= 10**7,
+            "pencil_order": 2 <= self.pencil_order <= 16,
+            "mix_ratio": 0.0 < self.mix_ratio <= 10.0,
+            "pencil_samples_per_period": 6.0 <= self.pencil_samples_per_period <= 200.0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -123,10 +137,13 @@ class _Point:
     ln_a: float
     s: float
     period: float
+    t_start: float  # s, first sample of the window
 
 
 @dataclass
 class _Fit:
+    slope: float = math.nan  # 1/s, of ln A
+    chi2: float = 1.0  # reduced chi-square of the envelope about the fitted exponential
     zeta: float = math.nan
     zeta_se: float = math.nan
     omega: float = math.nan
@@ -139,6 +156,9 @@ class _Fit:
 class _Extreme:
     index: int
     value: float
+    weak: bool = False  # reached by a swing too small to tell from noise
+    swing: float = math.inf  # peak-to-peak from the previous opposite extreme
+    time: float = math.nan  # s, sub-sample time of the extreme, low-pass delay removed
 
 
 @dataclass
@@ -178,7 +198,7 @@ class PhaseSpaceMonitor:
     def reset(self) -> None:
         """Forget everything (new run, new configuration)."""
         cap = 4096
-        self._buf = np.empty((4, cap))
+        self._buf = np.empty((5, cap))  # t, ξ, ξ', N, trigger signal
         self._len = 0
         self._base = 0  # absolute sample index of self._buf[:, 0]
         self._count = 0  # absolute samples accepted
@@ -197,11 +217,14 @@ class PhaseSpaceMonitor:
         a stamp earlier than the previous one resets the monitor (a new run).
         """
         out: list[CycleEstimate] = []
-        if np.ndim(t) == 0 and np.ndim(xi) == 0:
-            row = (float(t), float(xi), _f(xi_dot), _f(n))
-            given = (True, True, xi_dot is not None, n is not None)
-            if all(math.isfinite(v) for v, g in zip(row, given, strict=True) if g):
-                self._scalar(*row, out)
+        if isinstance(t, _SCALARS) and isinstance(xi, _SCALARS):
+            t, xi = float(t), float(xi)
+            xd = math.nan if xi_dot is None else float(xi_dot)
+            nn = math.nan if n is None else float(n)
+            ok = math.isfinite(t) and math.isfinite(xi)
+            ok = ok and (xi_dot is None or math.isfinite(xd)) and (n is None or math.isfinite(nn))
+            if ok:
+                self._scalar(t, xi, xd, nn, out)
             else:
                 self.rejected += 1
             return out
@@ -275,6 +298,8 @@ class PhaseSpaceMonitor:
         self._history: deque[_Point] = deque(maxlen=self.params.window_half_cycles)
         self._fit = _Fit()
         self._cycles = 0
+        self._sigma_env = 0.0  # 1/s, envelope growth rate assumed inside a window
+        self.pencil_zeta = math.nan  # ζ from the last matrix-pencil check of a growth call
 
     def _set_verdict(self, verdict: str, t: float) -> None:
         if verdict != self.verdict:
@@ -289,9 +314,8 @@ class PhaseSpaceMonitor:
         r2 = (1.0 - tr.alpha) ** 2
         tr.gain = math.sqrt(tr.alpha**4 * (1.0 + r2) / (1.0 - r2) ** 3) if r2 < 1.0 else 1.0
 
-    def _append(self, t, x, xd, n) -> None:
-        """Append samples to the raw buffer, dropping what no window can need any more."""
-        m = np.size(t)
+    def _append(self, t, x, xd, n, m: int = 1) -> None:
+        """Append m samples to the raw buffer, dropping what no window can need any more."""
         if self._len + m > self._buf.shape[1]:
             tr = self._tr
             need = [self._count]
@@ -304,7 +328,7 @@ class PhaseSpaceMonitor:
                 self._len -= drop
                 self._base += drop
             if self._len + m > self._buf.shape[1]:
-                grown = np.empty((4, max(2 * self._buf.shape[1], self._len + m)))
+                grown = np.empty((5, max(2 * self._buf.shape[1], self._len + m)))
                 grown[:, : self._len] = self._buf[:, : self._len]
                 self._buf = grown
         self._buf[0, self._len : self._len + m] = t
@@ -347,6 +371,7 @@ class PhaseSpaceMonitor:
         if not tr.started:
             tr.started = True
             tr.y1 = tr.y2 = x
+            self._buf[4, self._len - 1] = x
             tr.x1 = x
             tr.hi = _Extreme(i, x)
             tr.lo = _Extreme(i, x)
@@ -363,6 +388,7 @@ class PhaseSpaceMonitor:
         a, ca = tr.alpha, 1.0 - tr.alpha
         tr.y1 = a * x + ca * tr.y1
         tr.y2 = y = a * tr.y1 + ca * tr.y2
+        self._buf[4, self._len - 1] = y
         self._t_prev = t
         if tr.mode >= 0 and y > tr.hi.value:
             tr.hi = _Extreme(i, y)
@@ -413,7 +439,7 @@ class PhaseSpaceMonitor:
             self._push(t[g], x[g], xd[g], n[g], out)
             self._batch(t[g + 1 :], x[g + 1 :], xd[g + 1 :], n[g + 1 :], out)
             return
-        self._append(t[pos:], x[pos:], xd[pos:], n[pos:])
+        self._append(t[pos:], x[pos:], xd[pos:], n[pos:], size - pos)
         beta, cb = self._beta, 1.0 - self._beta
         while pos < size:
             tr = self._tr
@@ -452,6 +478,8 @@ class PhaseSpaceMonitor:
                 j = int(np.argmin(y2[: last + 1]))
                 if y2[j] < tr.lo.value:
                     tr.lo = _Extreme(i0 + j, float(y2[j]))
+            b0 = i0 - self._base
+            self._buf[4, b0 : b0 + last + 1] = y2[: last + 1]
             tr.ema = float(ema[last])
             tr.k += last + 1
             tr.y1, tr.y2 = float(y1[last]), float(y2[last])
@@ -466,6 +494,7 @@ class PhaseSpaceMonitor:
     # events --------------------------------------------------------------------
     def _on_stale(self, t: float) -> None:
         self._tr.t_event = math.nan
+        self._sigma_env = 0.0
         self._history.clear()
         self._fit = _Fit()
         self._set_verdict(QUIET, t)
@@ -476,8 +505,12 @@ class PhaseSpaceMonitor:
         prev_same = tr.peaks.get(sign)
         prev_opp = tr.peaks.get(-sign)
         tr.peaks[sign] = ext
-        if prev_opp is not None:
-            tr.pp_last = abs(ext.value - prev_opp.value)
+        opp = prev_opp if prev_opp is not None else (tr.lo if sign == 1 else tr.hi)
+        ext.time = self._extreme_time(ext.index, 2.0 * (ext.index - opp.index) * tr.dt)
+        tr.pp_last = abs(ext.value - opp.value)  # first extreme: swing from the start
+        n_half = max(ext.index - opp.index, 1)
+        ext.weak = 0.5 * tr.pp_last < self._amp_floor(2 * n_half)
+        ext.swing = tr.pp_last
         # the detector now seeks the opposite extreme, starting from the current sample
         y = tr.y2
         if sign == 1:
@@ -489,11 +522,42 @@ class PhaseSpaceMonitor:
                 self._set_verdict(UNDETERMINED, t)
             self._mark_event(t)
             return
-        est = self._window(prev_same.index, ext.index, sign, t)
+        est = self._window(prev_same, ext.index, sign, t)
         self._mark_event(t)
         if est is not None:
             out.append(est)
             self.last_estimate = est
+
+    def _extreme_time(self, i: int, period_guess: float) -> float:
+        """Parabola through the trigger signal around sample i, minus the low-pass delay."""
+        tr = self._tr
+        j = i - self._base
+        t0 = float(self._buf[0, j])
+        if j < 1 or j + 1 >= self._len:
+            return t0
+        ym, y0, yp = self._buf[4, j - 1 : j + 2]
+        curv = ym - 2.0 * y0 + yp
+        off = 0.5 * (ym - yp) / curv if curv != 0.0 else 0.0
+        off = min(max(off, -0.5), 0.5)
+        h = 0.5 * float(self._buf[0, j + 1] - self._buf[0, j - 1])
+        period = tr.period if tr.period == tr.period else period_guess
+        w = _TWO_PI / max(period, 4.0 * tr.dt)
+        # phase of one stage y = a x + (1 - a) y_prev at w, times two stages
+        z = complex(math.cos(w * tr.dt), -math.sin(w * tr.dt))
+        lag = (
+            -2.0
+            * math.atan2(
+                (tr.alpha / (1.0 - (1.0 - tr.alpha) * z)).imag,
+                (tr.alpha / (1.0 - (1.0 - tr.alpha) * z)).real,
+            )
+            / w
+        )
+        return t0 + off * h - lag
+
+    def _amp_floor(self, n: int) -> float:
+        """Smallest amplitude told apart from white noise by a fit over n samples."""
+        p = self.params
+        return max(p.quiet_amplitude, p.quiet_snr * self._noise_sigma() * math.sqrt(2.0 / n))
 
     def _mark_event(self, t: float) -> None:
         """Restart the stale clock: quiet if no extreme follows within a few periods."""
@@ -506,15 +570,15 @@ class PhaseSpaceMonitor:
         tr.t_event = t
         tr.stale_limit = p.stale_periods * half
 
-    def _window(self, a: int, b: int, sign: int, t: float) -> CycleEstimate | None:
+    def _window(self, start: _Extreme, b: int, sign: int, t: float) -> CycleEstimate | None:
         p, tr = self.params, self._tr
-        ia, ib = a - self._base, b - self._base
+        ia, ib = start.index - self._base, b - self._base
         if ia < 0:
             self._history.clear()
             return None
         seg = self._buf[:, ia : ib + 1]
         ts = seg[0]
-        period = float(ts[-1] - ts[0])
+        period = float(self._tr.peaks[sign].time - start.time)
         if period < p.min_period_s:
             return None
         if period > p.max_period_s:
@@ -523,40 +587,62 @@ class PhaseSpaceMonitor:
             self._set_verdict(UNDETERMINED, t)
             return None
         tr.period = period
-        tr.dt = period / (ib - ia)
+        tr.dt = float(ts[-1] - ts[0]) / (ib - ia)
         self._set_alpha()
         n_all = ts.size
         stride = max(1, -(-n_all // p.max_fit_samples))
         tw, xw = ts[::stride], seg[1, ::stride]
         tc = float(tw.mean())
-        om = _TWO_PI / period
-        ph = om * (tw - tc)
-        design = np.column_stack((np.ones_like(tw), tw - tc, np.cos(ph), np.sin(ph)))
-        coef, *_ = np.linalg.lstsq(design, xw, rcond=None)
-        res = xw - design @ coef
-        dof = max(xw.size - 4, 1)
-        s2 = float(res @ res) / dof
+        om0 = om = _TWO_PI / period
+        u = (tw - tc) / period
+        env = np.exp(self._sigma_env * (tw - tc))
+        for it in range(3):
+            # offset + drift + sinusoid with the envelope growth rate of the last points
+            ph = om * (tw - tc)
+            c, sn = env * np.cos(ph), env * np.sin(ph)
+            design = np.column_stack((np.ones_like(tw), u, c, sn))
+            gram = design.T @ design
+            coef = np.linalg.solve(gram, design.T @ xw)
+            res = xw - design @ coef
+            if it == 2:
+                break
+            # Gauss-Newton step on ω: the extremes time the period only to a sample or so
+            d = (tw - tc) * (coef[3] * c - coef[2] * sn)
+            d = d - design @ np.linalg.solve(gram, design.T @ d)
+            dd = float(d @ d)
+            if dd <= 0.0:
+                break
+            om = min(max(om + float(d @ res) / dd, 0.8 * om0), 1.25 * om0)
+        period = _TWO_PI / om
+        s2 = float(res @ res) / max(xw.size - design.shape[1], 1)
         amp = float(math.hypot(coef[2], coef[3]))
-        cov = s2 * np.linalg.pinv(design.T @ design)[2:, 2:]
+        cov = s2 * np.linalg.inv(gram)[2:4, 2:4]
         g = np.array([coef[2], coef[3]]) / amp if amp > 0 else np.zeros(2)
         var_a = float(g @ cov @ g) if amp > 0 else s2
         rho = float(res[1:] @ res[:-1]) / float(res @ res) if s2 > 0 else 0.0
         rho = min(max(rho, 0.0), 0.995)
+        # correlated residuals (another mode, coloured noise) carry less information
         n_eff = max(xw.size * (1.0 - rho) / (1.0 + rho), 3.0)
         amp_se = math.sqrt(max(var_a * xw.size / n_eff, 0.0))
-        white_se = self._noise_sigma() * math.sqrt(2.0 / n_all)
-        quiet = amp < max(p.quiet_amplitude, p.quiet_snr * white_se)
+        quiet = amp < self._amp_floor(n_all)
         if sign == 1:
             self._cycles += 1
         if quiet:
+            tr.peaks[sign].weak = True  # a window starting at this extreme would begin in noise
             self._history.clear()
             self._fit = _Fit()
+            self._sigma_env = 0.0
             self._set_verdict(QUIET, t)
+        elif start.weak or start.swing < 0.5 * amp or amp_se > p.max_point_se * amp:
+            # the window began in noise or at rest (just before an onset), or mixes modes
+            return None
         else:
             s = amp_se / amp
-            self._history.append(_Point(tc, math.log(amp), max(s, 1e-12), period))
-            self._fit = self._slope()
-            self._set_verdict(self._classify(self._fit), t)
+            self._history.append(_Point(tc, math.log(amp), max(s, 1e-12), period, float(ts[0])))
+            self._judge()
+            f = self._fit
+            rate = f.slope if f.slope == f.slope else 0.0
+            self._sigma_env = min(max(rate, -0.3 / period), 0.3 / period)
         f = self._fit
         return CycleEstimate(
             t=t,
@@ -577,39 +663,105 @@ class PhaseSpaceMonitor:
             verdict=self.verdict,
         )
 
-    def _slope(self) -> _Fit:
-        p = self.params
-        pts = list(self._history)
+    def _slope(self, pts: list[_Point], inflate: float = 1.0) -> _Fit:
+        """Weighted least-squares slope of ln A over the points, as ζ with a standard error."""
         m = len(pts)
         periods = np.array([q.period for q in pts])
         t_mean = float(periods.mean())
         fit = _Fit(omega=_TWO_PI / t_mean, points=m)
-        fit.mixed = float(np.ptp(periods)) / t_mean > p.period_tolerance
+        fit.mixed = float(np.ptp(periods)) / t_mean > self.params.period_tolerance
         tc = np.array([q.t for q in pts])
         fit.span_cycles = float(tc[-1] - tc[0]) / t_mean + 1.0
-        if m < p.min_half_cycles:
+        if m < 3:
             return fit
         y = np.array([q.ln_a for q in pts])
         s = np.array([q.s for q in pts])
-        xc = tc - tc.mean()
-        sxx = float(xc @ xc)
+        v = 1.0 / (s * s)
+        xc = tc - float(v @ tc) / float(v.sum())
+        sxx = float(v @ (xc * xc))
         if sxx <= 0.0:
             return fit
-        w = xc / sxx
+        w = v * xc / sxx  # weighted least squares: slope = w @ y
         slope = float(w @ y)
+        # neighbouring windows share half their samples: correlation 1/2 between their errors
         var = float(np.sum((w * s) ** 2) + np.sum(w[1:] * w[:-1] * s[1:] * s[:-1]))
-        if m >= 4:
-            r = y - y.mean() - slope * xc
-            var = max(var, float(r @ r) / (m - 2) / sxx)
+        if m >= 4:  # scatter beyond the stated errors (model error) widens the interval
+            r = y - float(v @ y) / float(v.sum()) - slope * xc
+            fit.chi2 = float(v @ (r * r)) / (m - 2)
+        var *= max(1.0, fit.chi2, inflate)
+        fit.slope = slope
         delta = -slope * t_mean
         root = 4.0 * math.pi**2 + delta * delta
         fit.zeta = delta / math.sqrt(root)
         fit.zeta_se = math.sqrt(var) * t_mean * 4.0 * math.pi**2 / root**1.5
         return fit
 
+    def _judge(self) -> None:
+        """Refit the sliding window and update the verdict (growth also on the latest points)."""
+        p = self.params
+        pts = list(self._history)
+        self._fit = fit = self._slope(pts)
+        verdict = self._classify(fit) if fit.points >= p.min_half_cycles else UNDETERMINED
+        growth = fit if verdict == UNSTABLE else None
+        if growth is None and len(pts) >= p.fast_half_cycles:
+            # an envelope that is not one exponential (beats of two modes) widens this test too
+            inflate = fit.chi2 if p.fast_inflate else 1.0
+            fast = self._slope(pts[-p.fast_half_cycles :], inflate=inflate)
+            if self._classify(fast) == UNSTABLE:
+                growth = fast
+        if growth is not None:
+            # a beat of two modes can swell the envelope for a while: a matrix pencil over the
+            # same samples must find the dominant mode growing too, and on the shortest
+            # windows no second mode of any size
+            zeta, second = self._pencil_check(pts[-growth.points].t_start, growth.omega)
+            self.pencil_zeta = zeta
+            single = second < p.mix_ratio or growth.points >= p.min_half_cycles
+            if zeta < 0.0 and single:
+                verdict, self._fit = UNSTABLE, growth
+            elif verdict == UNSTABLE:
+                verdict = UNDETERMINED
+        self._set_verdict(verdict, self._t_prev)
+
+    def _pencil_check(self, t_from: float, omega: float) -> tuple[float, float]:
+        """Matrix pencil on the samples since t_from: ζ of the largest mode near ω (at the last
+        sample), and the largest other oscillatory mode's amplitude relative to it."""
+        p = self.params
+        tb = self._buf[0, : self._len]
+        # the batch path has already buffered samples beyond the current one: stop at it
+        i0, i1 = np.searchsorted(tb, [t_from, self._t_prev], side="right")
+        xs = self._buf[1, i0 - 1 if i0 else 0 : i1]
+        dt = self._tr.dt
+        q = max(1, int(round(_TWO_PI / omega / dt / p.pencil_samples_per_period)))
+        n = xs.size // q
+        if n < 24:
+            return math.nan, math.inf
+        y = xs[: n * q].reshape(n, q).mean(axis=1)
+        y = y - y.mean()
+        pencil = n // 3
+        try:
+            _, vh = hankel_svd(y, pencil)
+            z = pencil_poles(vh, min(p.pencil_order, pencil))
+            z = z[np.abs(z) > 1e-12]
+            r = residues(y, z)
+        except (np.linalg.LinAlgError, ValueError):
+            return math.nan, math.inf
+        sp = np.log(z.astype(complex)) / (dt * q)
+        start = 2.0 * np.abs(r)
+        end = start * np.exp(sp.real * (n - 1) * dt * q)
+        osc = (sp.imag > 0.05 * omega) & (-sp.real < 0.8 * np.abs(sp))
+        near = osc & (sp.imag > 0.5 * omega) & (sp.imag < 2.0 * omega)
+        if not near.any():
+            return math.nan, math.inf
+        j = int(np.flatnonzero(near)[np.argmax(end[near])])
+        osc[j] = False
+        second = 0.0
+        if osc.any():  # the other modes, relative to the dominant one, at either end
+            second = max(float(start[osc].max() / start[j]), float(end[osc].max() / end[j]))
+        return float(-sp[j].real / abs(sp[j])), second
+
     def _classify(self, f: _Fit) -> str:
         p = self.params
-        if f.points < p.min_half_cycles or f.mixed or f.zeta != f.zeta:
+        if f.mixed or f.zeta != f.zeta:
             return UNDETERMINED
         k = p.significance * f.zeta_se
         if f.zeta < -p.zeta_threshold and f.zeta + k < 0.0:
@@ -619,10 +771,6 @@ class PhaseSpaceMonitor:
         if abs(f.zeta) + k <= p.centre_band and f.span_cycles >= p.centre_min_cycles:
             return LIMIT_CYCLE
         return UNDETERMINED
-
-
-def _f(v) -> float:
-    return math.nan if v is None else float(v)
 
 
 def _half_range(v: np.ndarray) -> float:

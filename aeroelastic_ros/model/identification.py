@@ -1,0 +1,407 @@
+"""Damping identification from free decays: matrix pencil (Hua & Sarkar 1990), log decrement.
+
+:func:`matrix_pencil` fits ``x(t) = Σ R_i exp(s_i (t - t0))`` to one uniformly sampled free-decay
+window (after a pulse, say) and returns one :class:`Mode` per oscillatory conjugate pair, with
+frequency, damping ratio, amplitude and bootstrap uncertainties. Steps:
+
+1. Block-average decimation to at most ``max_samples`` points (the boxcar's exact effect on each
+   exponential is divided out of the amplitudes afterwards).
+2. Hankel matrix ``Y`` (N - L rows, L + 1 columns, pencil parameter L = N/3 by default), SVD.
+3. Model order M: explicit, or at the gap between the signal singular values and the noise
+   bulk (the values above 3x the median of those beyond ``max_order``), and at least
+   ``2 n_modes`` when the number of modes is given.
+4. Poles ``z_i`` = eigenvalues of ``V1⁺ V2`` (V = leading M right singular vectors, V1 without its
+   last row, V2 without its first); ``s_i = ln z_i / Δt``, ``ζ = -Re s / |s|``, ``ω_d = |Im s|``.
+5. Residues by linear least squares on the Vandermonde matrix.
+
+Uncertainty: residual bootstrap. The residuals of the fit are resampled with replacement onto the
+fitted signal, the pencil is rerun with the same order and pencil parameter, and each bootstrap
+pole is matched to the nearest original one; standard errors are the bootstrap standard
+deviations and intervals the percentile intervals (``confidence``, default 95 %). This assumes
+white residuals, which block averaging of white measurement noise preserves.
+
+:func:`log_decrement` is the classical single-mode estimate (optionally after a zero-phase
+band-pass that isolates one mode): regression of ln |peak| against peak time, with a t-interval.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import linalg, signal, stats
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One identified oscillatory mode of a free decay."""
+
+    omega_rad_s: float  # damped frequency |Im s|
+    omega_n_rad_s: float  # natural frequency |s|
+    zeta: float  # damping ratio -Re s / |s| (negative: growing)
+    amplitude: float  # amplitude of the real oscillation at t0 (2 |R|)
+    phase: float  # rad, x = amplitude e^{Re s (t - t0)} cos(ω_d (t - t0) + phase)
+    zeta_se: float = math.nan
+    omega_se: float = math.nan
+    amplitude_se: float = math.nan
+    zeta_ci: tuple[float, float] = (math.nan, math.nan)
+    omega_ci: tuple[float, float] = (math.nan, math.nan)
+
+    @property
+    def sigma(self) -> float:
+        """Real part of the pole, 1/s (negative: decaying)."""
+        return -self.zeta * self.omega_n_rad_s
+
+
+@dataclass
+class PencilResult:
+    """Matrix-pencil fit of one window."""
+
+    modes: list[Mode]  # oscillatory modes, largest amplitude first
+    real_poles: list[tuple[float, float]]  # (rate 1/s, amplitude) of non-oscillatory terms
+    order: int  # number of complex exponentials fitted
+    singular_values: np.ndarray  # of the Hankel matrix, descending
+    t0: float  # s, time origin of amplitudes and phases
+    dt: float  # s, sample interval after decimation
+    shift: float  # s, first decimated sample's time after t0
+    decimation: int
+    pencil: int  # pencil parameter L
+    residual_rms: float  # of the fit, on the decimated samples
+    n_boot: int = 0  # bootstrap replicates that matched every mode (0: no uncertainty)
+    notes: list[str] = field(default_factory=list)
+
+    def dominant(self) -> Mode | None:
+        """The least damped mode among those holding at least 5 % of the largest amplitude."""
+        if not self.modes:
+            return None
+        big = max(m.amplitude for m in self.modes)
+        return min((m for m in self.modes if m.amplitude >= 0.05 * big), key=lambda m: m.zeta)
+
+
+# ---------------------------------------------------------------------------- pencil core
+def hankel_svd(y: np.ndarray, pencil: int) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values and right singular vectors (as rows) of the (N-L) x (L+1) Hankel matrix."""
+    n = y.size
+    rows = n - pencil
+    idx = np.arange(rows)[:, None] + np.arange(pencil + 1)[None, :]
+    _, sv, vh = linalg.svd(y[idx], full_matrices=False, lapack_driver="gesdd")
+    return sv, vh
+
+
+def select_order(sv: np.ndarray, max_order: int, ratio: float = 3.0) -> int:
+    """Model order at the gap between the signal singular values and the noise bulk.
+
+    The bulk level is the median of the singular values beyond ``max_order``; the order is the
+    number of values above ``ratio`` times it (and above 1e-10 of the largest, for exact data).
+    """
+    k = min(max_order, sv.size - 1)
+    if k < 1 or sv[0] <= 0.0:
+        return 1
+    tail = sv[k:]
+    bulk = float(np.median(tail)) if tail.size else 0.0
+    above = sv[:k] > max(ratio * bulk, 1e-10 * float(sv[0]))
+    return max(int(np.count_nonzero(above)), 1)
+
+
+def top_right_vectors(y: np.ndarray, pencil: int, order: int) -> np.ndarray:
+    """Leading right singular vectors (as rows) from the Gram matrix: fast, for noisy data."""
+    n = y.size
+    idx = np.arange(n - pencil)[:, None] + np.arange(pencil + 1)[None, :]
+    h = y[idx]
+    _, vec = np.linalg.eigh(h.T @ h)
+    return vec[:, : -order - 1 : -1].T
+
+
+def pencil_poles(vh: np.ndarray, order: int) -> np.ndarray:
+    """Discrete poles z_i from the leading `order` right singular vectors."""
+    v = vh[:order].conj().T  # (L+1) x M
+    v1, v2 = v[:-1], v[1:]
+    return np.linalg.eigvals(np.linalg.pinv(v1) @ v2)
+
+
+def residues(y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Least-squares R in y_k = Σ R_i z_i^k."""
+    k = np.arange(y.size)[:, None]
+    vand = np.exp(k * np.log(z.astype(complex))[None, :])
+    r, *_ = np.linalg.lstsq(vand, y.astype(complex), rcond=None)
+    return r
+
+
+def _fit_window(y: np.ndarray, pencil: int, order: int):
+    vh = top_right_vectors(y, pencil, order)
+    z = pencil_poles(vh, order)
+    z = z[np.abs(z) > 1e-12]
+    r = residues(y, z)
+    k = np.arange(y.size)[:, None]
+    fitted = (np.exp(k * np.log(z.astype(complex))[None, :]) @ r).real
+    return z, r, fitted
+
+
+def _boxcar(t: np.ndarray, x: np.ndarray, q: int):
+    n = (x.size // q) * q
+    return t[:n].reshape(-1, q).mean(axis=1), x[:n].reshape(-1, q).mean(axis=1)
+
+
+def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Check or restore uniform sampling (linear interpolation onto the mean step)."""
+    notes = []
+    d = np.diff(t)
+    if d.size == 0 or not np.all(d > 0):
+        raise ValueError("identification: t must be strictly increasing with >= 2 samples")
+    step = (t[-1] - t[0]) / (t.size - 1)
+    if np.max(np.abs(d - step)) > 1e-3 * step:
+        tu = t[0] + step * np.arange(t.size)
+        x = np.interp(tu, t, x)
+        t = tu
+        notes.append("non-uniform sampling: interpolated onto a uniform grid")
+    return t, x, notes
+
+
+def _modes_from(z, r, dt, q, shift):
+    """Continuous poles and amplitudes (boxcar undone, referred back by `shift` s)."""
+    s = np.log(z.astype(complex)) / dt
+    # block averaging of q raw samples multiplies e^{s t} (at block centre) by this factor
+    h = dt / q
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gain = np.where(
+            np.abs(s * h) > 1e-12, np.sinh(s * q * h / 2) / (q * np.sinh(s * h / 2)), 1.0
+        )
+    r = r / gain * np.exp(-s * shift)
+    osc, real = [], []
+    for si, ri in zip(s, r, strict=True):
+        if si.imag > 1e-9 / dt:
+            wn = abs(si)
+            osc.append((si, 2.0 * abs(ri), float(np.angle(ri)), wn))
+        elif abs(si.imag) <= 1e-9 / dt:
+            real.append((float(si.real), float(ri.real)))
+    osc.sort(key=lambda m: -m[1])
+    modes = [
+        Mode(
+            omega_rad_s=float(si.imag),
+            omega_n_rad_s=float(wn),
+            zeta=float(-si.real / wn),
+            amplitude=float(a),
+            phase=ph,
+        )
+        for si, a, ph, wn in osc
+    ]
+    return modes, real
+
+
+def matrix_pencil(
+    t,
+    x,
+    order: int | None = None,
+    *,
+    n_modes: int | None = None,
+    pencil_fraction: float = 1.0 / 3.0,
+    max_order: int = 12,
+    max_samples: int = 240,
+    max_omega: float | None = None,
+    n_boot: int = 200,
+    confidence: float = 0.95,
+    seed: int | None = None,
+) -> PencilResult:
+    """Identify the modes of one free-decay window ``(t, x)``; see the module docstring.
+
+    ``order``: complex exponentials to fit (a real damped sinusoid counts 2, an offset 1);
+    None selects it at the singular-value gap. ``n_modes`` (if given) raises that order to at
+    least 2 n_modes and keeps only the n_modes largest modes.
+    ``max_omega`` (rad/s) limits decimation so that it keeps >= 8 samples per period.
+    ``n_boot = 0`` skips the bootstrap.
+    """
+    t = np.asarray(t, dtype=float).ravel()
+    x = np.asarray(x, dtype=float).ravel()
+    if t.shape != x.shape:
+        raise ValueError("matrix_pencil: t and x must have the same length")
+    if not (np.isfinite(t).all() and np.isfinite(x).all()):
+        raise ValueError("matrix_pencil: t and x must be finite")
+    if not 0.0 < pencil_fraction < 1.0:
+        raise ValueError("matrix_pencil: pencil_fraction must lie in (0, 1)")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError("matrix_pencil: confidence must lie in (0, 1)")
+    t, x, notes = _uniform(t, x)
+    dt_raw = (t[-1] - t[0]) / (t.size - 1)
+    q = max(1, -(-x.size // max_samples))
+    if max_omega is not None:
+        q = max(1, min(q, int(_TWO_PI / (8.0 * max_omega * dt_raw))))
+    td, y = _boxcar(t, x, q)
+    n = y.size
+    if n < 8:
+        raise ValueError(f"matrix_pencil: need at least 8 samples after decimation, got {n}")
+    dt = dt_raw * q
+    pencil = int(min(max(round(pencil_fraction * n), 2), n - 2))
+    sv, vh = hankel_svd(y, pencil)
+    max_rank = min(n - pencil, pencil + 1) - 1
+    if order is None:
+        order = select_order(sv, min(max_order, max_rank))
+        if n_modes:
+            order = min(max(order, 2 * n_modes), max_rank)
+    if not 1 <= order <= max_rank:
+        raise ValueError(f"matrix_pencil: order must lie in [1, {max_rank}], got {order}")
+    z = pencil_poles(vh, order)
+    z = z[np.abs(z) > 1e-12]
+    r = residues(y, z)
+    k = np.arange(n)[:, None]
+    fitted = (np.exp(k * np.log(z.astype(complex))[None, :]) @ r).real
+    res = y - fitted
+    t0 = float(t[0])
+    shift = float(td[0] - t0)  # the first block's centre lies this far after t[0]
+    modes, real = _modes_from(z, r, dt, q, shift)
+    if n_modes is not None:
+        modes = modes[:n_modes]
+    out = PencilResult(
+        modes=modes,
+        real_poles=real,
+        order=order,
+        singular_values=sv,
+        t0=t0,
+        dt=dt,
+        shift=shift,
+        decimation=q,
+        pencil=pencil,
+        residual_rms=float(np.sqrt(np.mean(res * res))),
+        notes=notes,
+    )
+    if n_boot > 0 and modes:
+        _bootstrap(out, y, fitted, res - res.mean(), n_boot, confidence, seed)
+    return out
+
+
+def _bootstrap(out: PencilResult, y, fitted, res, n_boot, confidence, seed) -> None:
+    rng = np.random.default_rng(seed)
+    ref = np.array([complex(-m.zeta * m.omega_n_rad_s, m.omega_rad_s) for m in out.modes])
+    samples = []
+    for _ in range(n_boot):
+        yb = fitted + rng.choice(res, size=res.size, replace=True)
+        try:
+            zb, rb, _ = _fit_window(yb, out.pencil, out.order)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        mb, _ = _modes_from(zb, rb, out.dt, out.decimation, out.shift)
+        if len(mb) < len(ref):
+            continue
+        sb = np.array([complex(-m.zeta * m.omega_n_rad_s, m.omega_rad_s) for m in mb])
+        pick = []
+        for s0 in ref:  # nearest bootstrap pole, relative to the mode's own size
+            j = int(np.argmin(np.abs(sb - s0) / abs(s0)))
+            pick.append(mb[j])
+        if len({id(p) for p in pick}) < len(pick):
+            continue
+        samples.append([(p.zeta, p.omega_rad_s, p.amplitude) for p in pick])
+    if len(samples) < max(10, n_boot // 4):
+        out.notes.append(f"bootstrap: only {len(samples)} of {n_boot} replicates matched")
+        return
+    arr = np.asarray(samples)  # (B, modes, 3)
+    lo, hi = 50.0 * (1.0 - confidence), 50.0 * (1.0 + confidence)
+    new = []
+    for i, m in enumerate(out.modes):
+        z_b, w_b, a_b = arr[:, i, 0], arr[:, i, 1], arr[:, i, 2]
+        new.append(
+            Mode(
+                omega_rad_s=m.omega_rad_s,
+                omega_n_rad_s=m.omega_n_rad_s,
+                zeta=m.zeta,
+                amplitude=m.amplitude,
+                phase=m.phase,
+                zeta_se=float(np.std(z_b, ddof=1)),
+                omega_se=float(np.std(w_b, ddof=1)),
+                amplitude_se=float(np.std(a_b, ddof=1)),
+                zeta_ci=_percentile_ci(m.zeta, z_b, lo, hi),
+                omega_ci=_percentile_ci(m.omega_rad_s, w_b, lo, hi),
+            )
+        )
+    out.modes = new
+    out.n_boot = len(samples)
+
+
+def _percentile_ci(est: float, boot: np.ndarray, lo: float, hi: float) -> tuple[float, float]:
+    """Basic percentile interval, re-centred on the estimate (removes the bootstrap's bias)."""
+    b_lo, b_hi = np.percentile(boot, [lo, hi])
+    centre = float(np.median(boot))
+    return (float(est - (centre - b_lo)), float(est + (b_hi - centre)))
+
+
+# ---------------------------------------------------------------------------- log decrement
+def log_decrement(
+    t, x, band: tuple[float, float] | None = None, *, confidence: float = 0.95, trim: float = 1.5
+) -> Mode:
+    """Single-mode damping from the decay of |peaks| (both signs) of ``x``.
+
+    ``band = (ω_lo, ω_hi)`` rad/s first isolates one mode with a zero-phase 4th-order Butterworth
+    band-pass; ``trim`` periods of ω_lo are then dropped at both ends (filter edge transients).
+    Standard errors come from the regression of ln |peak| on peak time.
+    """
+    t = np.asarray(t, dtype=float).ravel()
+    x = np.asarray(x, dtype=float).ravel()
+    if t.shape != x.shape or t.size < 8:
+        raise ValueError("log_decrement: t and x must have the same length (>= 8)")
+    if not (np.isfinite(t).all() and np.isfinite(x).all()):
+        raise ValueError("log_decrement: t and x must be finite")
+    t, x, _ = _uniform(t, x)
+    t0 = float(t[0])
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if band is not None:
+        lo, hi = band
+        nyq = math.pi / dt
+        if not 0.0 < lo < hi < nyq:
+            raise ValueError(f"log_decrement: band must satisfy 0 < lo < hi < {nyq:.4g} rad/s")
+        sos = signal.butter(4, [lo / nyq, hi / nyq], btype="bandpass", output="sos")
+        x = signal.sosfiltfilt(sos, x)
+        cut = int(trim * _TWO_PI / lo / dt)
+        if 2 * cut >= x.size - 8:
+            raise ValueError("log_decrement: window too short for the band's edge trim")
+        t, x = t[cut:-cut], x[cut:-cut]
+    else:
+        x = x - np.polyval(np.polyfit(t - t[0], x, 1), t - t[0])
+    peaks = []
+    for sgn in (1.0, -1.0):
+        idx, _ = signal.find_peaks(sgn * x, prominence=0.05 * float(np.max(np.abs(x))))
+        for i in idx:
+            if 0 < i < x.size - 1:
+                ym, y0, yp = sgn * x[i - 1], sgn * x[i], sgn * x[i + 1]
+                c = ym - 2 * y0 + yp
+                off = 0.5 * (ym - yp) / c if c != 0 else 0.0
+                peaks.append((t[i] + off * dt, y0 - 0.25 * (ym - yp) * off))
+    peaks.sort()
+    peaks = [(tp, a) for tp, a in peaks if a > 0]
+    if len(peaks) < 4:
+        raise ValueError("log_decrement: fewer than 4 peaks found")
+    tp = np.array([p[0] for p in peaks])
+    amp = np.array([p[1] for p in peaks])
+    half = float(np.median(np.diff(tp)))
+    wd = math.pi / half
+    res = stats.linregress(tp - tp[0], np.log(amp))
+    sigma, sigma_se = float(res.slope), float(res.stderr)
+    delta = -sigma * 2 * half
+    zeta = delta / math.sqrt(_TWO_PI**2 + delta * delta)
+    dz = 2 * half * _TWO_PI**2 / (_TWO_PI**2 + delta * delta) ** 1.5
+    tq = float(stats.t.ppf(0.5 * (1 + confidence), tp.size - 2))
+    zse = sigma_se * dz
+    wn = wd / math.sqrt(max(1.0 - zeta * zeta, 1e-12))
+    return Mode(
+        omega_rad_s=wd,
+        omega_n_rad_s=wn,
+        zeta=zeta,
+        amplitude=float(math.exp(res.intercept - sigma * (tp[0] - t0))),
+        phase=math.nan,
+        zeta_se=zse,
+        omega_se=float(np.std(np.diff(tp), ddof=1) / math.sqrt(tp.size - 1)) * wd / half,
+        zeta_ci=(zeta - tq * zse, zeta + tq * zse),
+    )
+
+
+__all__ = [
+    "Mode",
+    "PencilResult",
+    "hankel_svd",
+    "log_decrement",
+    "matrix_pencil",
+    "pencil_poles",
+    "residues",
+    "select_order",
+    "top_right_vectors",
+]
