@@ -103,10 +103,23 @@ def bridge_status(node):
 def test_bridge_writes_rrd_from_dds(node, tmp_path, ros_env):
     out = tmp_path / "live.rrd"
     proc = subprocess.Popen(
-        [BRIDGE, "--ros-args", "-p", "mode:=save", "-p", f"rrd_path:={out}",
-         "-p", "phase_stride:=1", "-p", "flush_period_s:=0.05"],
-        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            BRIDGE,
+            "--ros-args",
+            "-p",
+            "mode:=save",
+            "-p",
+            f"rrd_path:={out}",
+            "-p",
+            "phase_stride:=1",
+            "-p",
+            "flush_period_s:=0.05",
+        ],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         pubs = {t: node.create_publisher(k, t, qos(t)) for t, k in TYPES.items()}
         status = bridge_status(node)
@@ -157,8 +170,13 @@ def test_bridge_writes_rrd_from_dds(node, tmp_path, ros_env):
 
 
 def test_bridge_refuses_bad_mode(ros_env):
-    r = subprocess.run([BRIDGE, "--ros-args", "-p", "mode:=bogus"], env=ros_env,
-                       capture_output=True, text=True, timeout=30)  # fmt: skip
+    r = subprocess.run(
+        [BRIDGE, "--ros-args", "-p", "mode:=bogus"],
+        env=ros_env,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert r.returncode == 2
     assert "parameter 'mode' = 'bogus' is invalid" in r.stderr
 
@@ -167,8 +185,11 @@ def test_bridge_serves_on_loopback_only(node, ros_env):
     port = free_port()
     proc = subprocess.Popen(
         [BRIDGE, "--ros-args", "-p", "mode:=serve", "-p", f"port:={port}"],
-        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         status = bridge_status(node)
         spin_until(node, lambda: status or proc.poll() is not None, 30, "the bridge to start")

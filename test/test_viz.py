@@ -26,7 +26,7 @@ from aeroelastic_ros.viz.blueprint import make_blueprint
 from aeroelastic_ros.viz.chart import Chart, nice_ticks, tick_text
 from aeroelastic_ros.viz.collector import TOPICS, Collector
 from aeroelastic_ros.viz.colors import verdict_colors
-from aeroelastic_ros.viz.diagram import flutter_diagram
+from aeroelastic_ros.viz.diagram import flutter_diagram, speed_grid
 from aeroelastic_ros.viz.paths import SERIES, STATE_COLORS
 
 RERUN = os.path.join(os.path.dirname(sys.executable), "rerun")
@@ -218,6 +218,8 @@ def test_diagram_of_the_model_crosses_zero_at_V_F():
     assert least[j - 1] > 0 > least[j + 1]  # damping ratio changes sign across V_F
     with pytest.raises(ValueError, match="mass_ratio"):
         flutter_diagram({**SECTION, "mass_ratio": -1.0})
+    assert speed_grid(math.inf, 0.1)[-1] == pytest.approx(3.0)  # no flutter: a generic range
+    assert speed_grid(1.68, 3.0)[-1] == pytest.approx(3.6)  # the current speed stays in view
 
 
 def test_collector_logs_every_sample_and_drops_non_finite(tmp_path):
@@ -267,8 +269,11 @@ def test_view_converts_a_bag(tmp_path):
     assert c["/response/load_factor"]["rows"] == 400
     assert c["/response/alpha_deg"]["rows"] == 400
     assert c["/loads/moment"]["rows"] == 400
-    sent = [(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.point.x)
-            for tp, m in msgs if tp == "/wing/phase"]  # fmt: skip
+    sent = [
+        (m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, m.point.x)
+        for tp, m in msgs
+        if tp == "/wing/phase"
+    ]
     assert np.allclose(c["/response/xi"]["t"], [s[0] for s in sent], atol=1e-9)
     assert np.allclose(c["/response/xi"]["values"], [s[1] for s in sent])
     assert c["/monitor/damping_ratio"]["rows"] == 10

@@ -22,8 +22,10 @@ class Diagram:
 
 def speed_grid(V_F: float, current_V: float, n: int = 121) -> np.ndarray:
     """V from near 0 to past both the flutter speed and the current speed."""
-    marks = [v for v in (V_F, current_V) if v is not None and math.isfinite(v) and v > 0]
-    top = max([1.4 * marks[0]] + [1.2 * v for v in marks]) if marks else 3.0
+    ok = [v is not None and math.isfinite(v) and v > 0 for v in (V_F, current_V)]
+    top = 1.4 * V_F if ok[0] else 3.0  # no flutter point: a generic range
+    if ok[1]:
+        top = max(top, 1.2 * current_V)
     return np.linspace(top / n, top, n)
 
 
