@@ -1,10 +1,11 @@
 """Replay a bag: every channel republished raw with its recorded QoS and recorded timing.
 
-``aeroelastic-ros replay BAG [--rate R] [--clock] [--topics T ...] [--loop]``, or
-``python -m aeroelastic_ros.bag.replay BAG``. Message ``i`` goes out at
+``aeroelastic-ros replay BAG [--rate R] [--clock] [--topics T ...] [--loop] [--ros-args ...]``,
+or ``python -m aeroelastic_ros.bag.replay BAG``. Message ``i`` goes out at
 ``start + (log_time_i - log_time_0) / rate`` on the wall clock; with ``--clock``, ``/clock``
-carries the bag's log time at 100 Hz (``--clock-hz``). Messages go out in file order (the
-recorder's receive order); chunks are decoded lazily, one record at a time.
+carries the bag's log time at 100 Hz (``--clock-hz``; each ``--loop`` pass starts it over).
+Messages go out in file order (the recorder's receive order); chunks are decoded lazily, one
+record at a time.
 """
 
 import argparse
@@ -200,6 +201,11 @@ def _open(args) -> Bag:
 
 def main(argv=None) -> int:
     """``aeroelastic-ros replay``: 0 when played (or stopped by a signal), 2 on bad input."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in argv:  # e.g. remappings: everything from --ros-args on goes to rclpy
+        ros_args = argv[argv.index("--ros-args") :]
+        argv = argv[: argv.index("--ros-args")]
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -218,7 +224,11 @@ def main(argv=None) -> int:
     # writer's samples and the topics' relative order on the wire is lost. Synchronous
     # publishing sends in the bag's order, at the time the player chose (override: set it).
     os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
-    rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=["replay", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's RCLError for unparsable --ros-args
+        print(f"replay: bad ROS arguments: {exc}".splitlines()[0], file=sys.stderr, flush=True)
+        return 2
     node = rclpy.create_node("replay")
     player = Player(node, bag, args)
 

@@ -260,15 +260,15 @@ def main(args=None) -> int:
     def request_stop(signum, frame):
         stop.append(signum)
 
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    # A file-size limit then fails writes like a full disk instead of killing the process.
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # rcl's RCLError for unparsable --ros-args
         print(f"recorder: bad ROS arguments: {exc}".splitlines()[0], file=sys.stderr, flush=True)
         return 2
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    # A file-size limit then fails writes like a full disk instead of killing the process.
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         try:
             node = Recorder()
