@@ -120,6 +120,14 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+DELEGATES = {
+    "run": (".launcher", "start the nodes as separate processes"),
+    "flight-test": (".flight_test", "the main job: a scripted flutter test flight"),
+    "replay": (".bag.replay", "republish a recorded MCAP bag"),
+    "view": (".viz.view", "rerun views of a recorded MCAP bag"),
+}
+
+
 def _delegate(module: str):
     def run(args) -> int:
         import importlib
@@ -155,12 +163,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
     s.set_defaults(func=cmd_simulate)
 
-    for name, module, hlp in (
-        ("run", ".launcher", "start the nodes as separate processes"),
-        ("flight-test", ".flight_test", "the main job: a scripted flutter test flight"),
-        ("replay", ".bag.replay", "republish a recorded MCAP bag"),
-        ("view", ".viz.view", "rerun views of a recorded MCAP bag"),
-    ):
+    for name, (module, hlp) in DELEGATES.items():
         d = sub.add_parser(name, help=hlp, add_help=False)
         d.add_argument("rest", nargs=argparse.REMAINDER)
         d.set_defaults(func=_delegate(module))
@@ -168,7 +171,12 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in DELEGATES:  # their own parsers see every argument, --help included
+        args = argparse.Namespace(command=argv[0], rest=argv[1:])
+        args.func = _delegate(DELEGATES[argv[0]][0])
+    else:
+        args = parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ValueError, OSError) as e:
