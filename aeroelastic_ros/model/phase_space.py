@@ -53,12 +53,11 @@ class MonitorParams:
 
     zeta_threshold: float = 0.003  # |ζ| needed (beyond significance) for a stable/unstable call
     significance: float = 4.0  # standard errors by which ζ must clear zero for that call
-    centre_band: float = 0.01  # centre: |ζ| + k·SE must stay inside this band
+    centre_band: float = 0.015  # centre: |ζ| + k·SE must stay inside this band
     centre_min_cycles: float = 3.0  # centre: the fitted windows must cover this many cycles
     window_half_cycles: int = 6  # envelope points (two per cycle) in the sliding slope fit
     min_half_cycles: int = 4  # fewer points than this: undetermined
     fast_half_cycles: int = 3  # growth is also tested on just the latest this many points
-    fast_inflate: bool = True
     period_tolerance: float = 0.25  # (max - min) / mean of the window's periods above this: mixed
     quiet_amplitude: float = 1e-6  # absolute floor on the ξ amplitude
     quiet_snr: float = 10.0  # amplitude below quiet_snr x its white-noise standard error: quiet
@@ -249,13 +248,9 @@ class PhaseSpaceMonitor:
                 self._scalar(*row, out)
             return out
         while tt.size:
-            prev = np.concatenate(([self._t_prev], tt[:-1])) if self._count else None
-            if prev is not None:
-                back = np.flatnonzero(tt < prev)
-                dup = tt == prev
-            else:
-                back = np.empty(0, dtype=int)
-                dup = np.zeros(tt.size, dtype=bool)
+            prev = np.concatenate(([self._t_prev if self._count else -math.inf], tt[:-1]))
+            back = np.flatnonzero(tt < prev)
+            dup = tt == prev
             stop = int(back[0]) if back.size else tt.size
             keep = ~dup[:stop]
             self.rejected += int(stop - keep.sum())
@@ -705,8 +700,7 @@ class PhaseSpaceMonitor:
         growth = fit if verdict == UNSTABLE else None
         if growth is None and len(pts) >= p.fast_half_cycles:
             # an envelope that is not one exponential (beats of two modes) widens this test too
-            inflate = fit.chi2 if p.fast_inflate else 1.0
-            fast = self._slope(pts[-p.fast_half_cycles :], inflate=inflate)
+            fast = self._slope(pts[-p.fast_half_cycles :], inflate=fit.chi2)
             if self._classify(fast) == UNSTABLE:
                 growth = fast
         if growth is not None:
