@@ -6,7 +6,9 @@ samples and logs them in bulk every ``flush_period_s`` (``rr.send_columns``).
 
 Parameters: ``mode`` spawn | grpc | save | serve, ``url`` (grpc), ``rrd_path`` (save), ``port``
 (spawn, serve: 127.0.0.1 only), ``flush_period_s``, ``phase_stride`` (keep every n-th point of
-the 3-D line), ``color_by`` time | verdict, ``color_span_s`` (time colouring ramp length).
+the 3-D line), ``color_by`` time | verdict, ``color_span_s`` (time colouring ramp length),
+``window_s`` / ``phase_window_s`` (seconds shown before the time cursor in the series / the
+phase portrait; 0 = the whole run).
 """
 
 from __future__ import annotations
@@ -69,6 +71,8 @@ class RerunBridge(Node):
             "phase_stride": self.declare_parameter("phase_stride", 4).value,
             "color_by": self.declare_parameter("color_by", "time").value,
             "color_span_s": self.declare_parameter("color_span_s", 60.0).value,
+            "window_s": self.declare_parameter("window_s", 30.0).value,
+            "phase_window_s": self.declare_parameter("phase_window_s", 0.0).value,
         }
         if p["mode"] not in MODES:
             raise ValueError(f"parameter 'mode' = {p['mode']!r} is invalid: allowed {MODES}")
@@ -78,6 +82,9 @@ class RerunBridge(Node):
         span = float(p["color_span_s"])
         if not span > 0:
             raise ValueError(f"parameter 'color_span_s' = {span!r} is invalid: > 0")
+        for key in ("window_s", "phase_window_s"):
+            if not 0.0 <= float(p[key]) <= 1e6:
+                raise ValueError(f"parameter '{key}' = {p[key]!r} is invalid: [0, 1e6] (0: all)")
         self.collector = Collector(
             phase_stride=int(p["phase_stride"]), color_by=p["color_by"], color_span_s=span
         )
@@ -86,7 +93,9 @@ class RerunBridge(Node):
         self._proc = open_sink(
             self.rec,
             self.mode,
-            make_blueprint(),
+            make_blueprint(
+                window_s=float(p["window_s"]), phase_window_s=float(p["phase_window_s"])
+            ),
             url=p["url"],
             rrd_path=p["rrd_path"],
             port=int(p["port"]),

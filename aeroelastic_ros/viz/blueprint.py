@@ -8,11 +8,28 @@ from .chart import Chart
 from .paths import PHASE, SERIES, TIMELINE, VERDICT, VG, VW
 
 
-def _series_view(key: str, title: str) -> rrb.TimeSeriesView:
+def _start(window_s: float | None) -> rrb.TimeRangeBoundary:
+    if window_s:
+        return rrb.TimeRangeBoundary.cursor_relative(seconds=-float(window_s))
+    return rrb.TimeRangeBoundary.infinite()
+
+
+def _time_axis(window_s: float | None) -> rrb.TimeAxis:
+    """The shared time range of every series (zooming one zooms all): the whole run up to the
+    cursor, or the last ``window_s`` seconds."""
+    return rrb.TimeAxis(
+        view_range=rrb.TimeRange(
+            start=_start(window_s), end=rrb.TimeRangeBoundary.cursor_relative()
+        ),
+    )
+
+
+def _series_view(key: str, title: str, axis: rrb.TimeAxis) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(
         origin=SERIES[key].path,
         name=title,
         plot_legend=rrb.PlotLegend(visible=False),
+        axis_x=axis,
     )
 
 
@@ -26,17 +43,22 @@ def _chart_view(origin: str, title: str) -> rrb.Spatial2DView:
     )
 
 
-def make_blueprint(*, follow: bool = True) -> rrb.Blueprint:
+def make_blueprint(
+    *, follow: bool = True, window_s: float | None = None, phase_window_s: float | None = None
+) -> rrb.Blueprint:
     """Blueprint: response and loads on the left, the (ξ, ξ', N) orbit with the monitor in the
-    middle, the flutter diagram on the right, time panel below; ``follow`` keeps the time cursor
-    on the newest data (live, and a bag opens at its end)."""
+    middle, the flutter diagram on the right, time panel below. ``follow`` keeps the time cursor
+    on the newest data (live, and a bag opens at its end); ``window_s`` / ``phase_window_s``
+    show only that many seconds before the cursor in the series / the phase portrait (None or
+    0: the whole run)."""
+    axis = _time_axis(window_s)
     series = rrb.Vertical(
-        _series_view("xi", "Plunge ξ = h/b at tip, down + (−)"),
-        _series_view("alpha", "Pitch α, nose up + (deg)"),
-        _series_view("N", "Load factor N = 1 + ḧ/g (−)"),
+        _series_view("xi", "Plunge ξ = h/b at tip, down + (−)", axis),
+        _series_view("alpha", "Pitch α, nose up + (deg)", axis),
+        _series_view("N", "Load factor N = 1 + ḧ/g (−)", axis),
         rrb.Tabs(
-            _series_view("lift", "Lift per span, up + (N/m)"),
-            _series_view("moment", "Moment per span about EA, nose up + (N·m/m)"),
+            _series_view("lift", "Lift per span, up + (N/m)", axis),
+            _series_view("moment", "Moment per span about EA, nose up + (N·m/m)", axis),
             name="Aerodynamic loads",
         ),
         name="Response",
@@ -53,9 +75,7 @@ def make_blueprint(*, follow: bool = True) -> rrb.Blueprint:
             eye_up=(0.0, 0.0, 1.0),
         ),
         time_ranges=rrb.VisibleTimeRange(
-            TIMELINE,
-            start=rrb.TimeRangeBoundary.infinite(),
-            end=rrb.TimeRangeBoundary.cursor_relative(),
+            TIMELINE, start=_start(phase_window_s), end=rrb.TimeRangeBoundary.cursor_relative()
         ),
     )
     monitor = rrb.Vertical(
@@ -64,6 +84,7 @@ def make_blueprint(*, follow: bool = True) -> rrb.Blueprint:
             contents=[f"+ {SERIES['zeta'].path}"],
             name="Monitor: damping ratio ζ per cycle (−)",
             plot_legend=rrb.PlotLegend(visible=False),
+            axis_x=axis,
         ),
         rrb.StateTimelineView(origin=VERDICT, name="Monitor verdict"),
         row_shares=[3, 2],

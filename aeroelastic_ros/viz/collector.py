@@ -76,6 +76,7 @@ class Collector:
         self._hi = np.full(3, -np.inf)
         self._config: dict | None = None
         self._styled = False
+        self.first_sim_time: float | None = None  # extent of the telemetry seen (s)
         self.last_sim_time: float | None = None
         self.received = dict.fromkeys(TOPICS, 0)
         self.errors: list[str] = []
@@ -87,6 +88,7 @@ class Collector:
     def _sim(self, t: float) -> None:
         if math.isfinite(t):
             self.last_sim_time = t if self.last_sim_time is None else max(self.last_sim_time, t)
+            self.first_sim_time = t if self.first_sim_time is None else min(self.first_sim_time, t)
 
     def add(self, topic: str, msg) -> str | None:
         """Take one message of a known topic; returns an error text if it was refused."""
@@ -138,7 +140,9 @@ class Collector:
 
     def add_diagnostics(self, msg) -> str | None:
         t = stamp_s(msg)
-        if self.last_sim_time is not None and abs(t - self.last_sim_time) > STAMP_TOLERANCE_S:
+        if self.last_sim_time is None:
+            return None  # no telemetry yet: the stamp may be wall time, nothing to place it on
+        if abs(t - self.last_sim_time) > STAMP_TOLERANCE_S:
             t = self.last_sim_time  # a wall-clock stamp: place it at the newest sim time
         for status in msg.status:
             if status.name == MONITOR_STATUS:

@@ -92,21 +92,23 @@ def read_bag(files: list[str], collector: Collector) -> dict[str, int]:
     return {t: n for t, n in collector.received.items() if n}
 
 
-def convert(
-    bag: str, rec: rr.RecordingStream, *, color_by: str = "time", phase_stride: int | None = None
-) -> dict[str, int]:
-    """Log the bag's views to ``rec`` (already pointed at a sink); returns rows per view."""
+def collect(bag: str, *, color_by: str = "time", phase_stride: int | None = None) -> Collector:
+    """Every shown message of the bag, gathered (not yet logged). Raises ValueError if the bag
+    has none of the topics."""
     files = bag_files(bag)
     if phase_stride is None:
         phase_stride = max(1, -(-count_phase(files) // MAX_PHASE_POINTS))
     collector = Collector(phase_stride=phase_stride, color_by=color_by, color_span_s=None)
-    received = read_bag(files, collector)
-    if not received:
+    if not read_bag(files, collector):
         raise ValueError(f"{bag}: none of the topics {', '.join(TOPICS)}")
-    rows = collector.flush(rec)
-    for e in collector.errors:
-        print(f"view: {e}", file=sys.stderr)
-    return rows
+    return collector
+
+
+def blueprint_for(collector: Collector):
+    """The default layout with every time series spanning the whole recording."""
+    t0, t1 = collector.first_sim_time, collector.last_sim_time
+    span = (t1 - t0) * 1.001 if t0 is not None and t1 is not None and t1 > t0 else None
+    return make_blueprint(window_s=span)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -139,24 +141,26 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"view: {e}", file=sys.stderr)
         return 2
+    try:
+        collector = collect(args.bag, color_by=args.color_by, phase_stride=args.phase_stride)
+    except Exception as e:  # a corrupt bag can fail in the MCAP or CDR decoder
+        print(f"view: {args.bag}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 1
     mode = "save" if args.output else "spawn"
     # write next to the target and rename on success: a failed run leaves no half file behind
     tmp = f"{args.output}.part" if args.output else ""
     rec = rr.RecordingStream("aeroelastic_ros")
     try:
-        proc = open_sink(rec, mode, make_blueprint(), rrd_path=tmp, port=args.port)
+        proc = open_sink(rec, mode, blueprint_for(collector), rrd_path=tmp, port=args.port)
     except ValueError as e:
         print(f"view: {e}", file=sys.stderr)
         return 2
     try:
-        rows = convert(args.bag, rec, color_by=args.color_by, phase_stride=args.phase_stride)
-    except Exception as e:  # a corrupt bag can fail in the MCAP or CDR decoder
+        rows = collector.flush(rec)
+    finally:
         close_sink(rec, proc, mode)
-        if tmp and os.path.exists(tmp):
-            os.remove(tmp)
-        print(f"view: {args.bag}: {type(e).__name__}: {e}", file=sys.stderr)
-        return 1
-    close_sink(rec, proc, mode)
+    for e in collector.errors:
+        print(f"view: {e}", file=sys.stderr)
     if tmp:
         os.replace(tmp, args.output)
     shown = ", ".join(f"{k} {v}" for k, v in rows.items() if v)
