@@ -24,6 +24,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from .nodes import qos
+
 VERDICT_LEVEL = {b"\x00": 0, b"\x01": 1, b"\x02": 2, b"\x03": 3}
 
 
@@ -34,8 +36,9 @@ def _double(name: str, value: float) -> Parameter:
 
 
 class Director:
-    def __init__(self, wing):
+    def __init__(self, wing, alive=lambda: True):
         self.wing = wing
+        self.alive = alive  # False once a node of the run has died: stop waiting
         if not rclpy.ok():
             rclpy.init()
         self.node = Node("flight_director")
@@ -43,7 +46,8 @@ class Director:
         self.lock = threading.Lock()
         self.sim_time = None
         self.config = None
-        self.monitor = None  # (level, values dict)
+        self.monitor = None  # (level, values dict, sim time the monitor has judged up to)
+        self.judged = []  # (level, verdict) of every monitor status since the last pulse
         self.sim_status = None
         self.estimates = []
         self.prediction = None
@@ -52,7 +56,7 @@ class Director:
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL,
         )
-        n.create_subscription(Clock, "/clock", self._on_clock, 10)
+        n.create_subscription(Clock, "/clock", self._on_clock, qos.CLOCK)
         n.create_subscription(String, "/wing/config", self._on_config, latched)
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         n.create_subscription(Vector3Stamped, "/wing/flutter_estimate", self._on_est, 100)
@@ -85,7 +89,9 @@ class Director:
             level = st.level if isinstance(st.level, int) else VERDICT_LEVEL.get(st.level, 3)
             with self.lock:
                 if st.name.startswith("flutter_monitor"):
-                    self.monitor = (level, values)
+                    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                    self.monitor = (level, values, stamp)
+                    self.judged.append((level, values.get("verdict", "")))
                 elif st.name.startswith("simulator"):
                     self.sim_status = (level, values)
 
@@ -115,6 +121,8 @@ class Director:
             with self.lock:
                 if pred():
                     return
+            if not self.alive():
+                raise RuntimeError(f"a node exited while waiting for {what}")
             time.sleep(0.02)
         raise RuntimeError(f"timed out waiting for {what}")
 
@@ -150,28 +158,41 @@ class Director:
             raise RuntimeError(f"injector refused to fire: {res.message}")
         with self.lock:
             self.estimates.clear()
+            self.judged.clear()
+
+    JUDGED = ("stable focus", "limit cycle", "unstable focus")
 
     def watch(self, st, sim_seconds: float, stop_on_error: bool):
+        """Until the monitor has judged ``sim_seconds`` of the response after the pulse (its
+        diagnostics carry the sim time it has processed), the simulator stopped, or growth."""
         with self.lock:
             t0 = self.sim_time
         end_wall = time.monotonic() + 10.0 * sim_seconds + 30.0
+        stopped_at = None
         while time.monotonic() < end_wall:
             with self.lock:
-                now, mon, sim = self.sim_time, self.monitor, self.sim_status
-                est = list(self.estimates)
+                mon, sim = self.monitor, self.sim_status
+                est, judged = list(self.estimates), list(self.judged)
                 st.predicted = self.prediction
-            if mon is not None:
-                st.level, st.verdict = mon[0], mon[1].get("verdict", st.verdict)
+            verdicts = [j for j in judged if j[1] in self.JUDGED]
+            if verdicts:
+                st.verdict = verdicts[-1][1]
+                st.level = max(j[0] for j in verdicts)
+            elif mon is not None:
+                st.verdict = mon[1].get("verdict", st.verdict)
             if est:
                 st.damping = [e[0] for e in est]
                 st.frequency = [e[1] for e in est]
-            if sim is not None and sim[0] >= 2:
-                st.stopped = True
-                return
             if stop_on_error and st.level >= 2:
                 return
-            if now is not None and t0 is not None and now - t0 >= sim_seconds:
+            if sim is not None and sim[0] >= 2 and not st.stopped:
+                st.stopped, stopped_at = True, time.monotonic()
+            if stopped_at is not None and time.monotonic() - stopped_at > 3.0:
+                return  # the monitor had 3 s to judge what came before the stop
+            if mon is not None and t0 is not None and mon[2] >= t0 + sim_seconds:
                 return
+            if not self.alive():
+                raise RuntimeError("a node exited during the flight")
             time.sleep(0.05)
 
     def close(self):

@@ -38,8 +38,8 @@ def _parse(argv):
     p.add_argument("--fractions", default=",".join(str(f) for f in DEFAULT_FRACTIONS),
                    help="speed steps as fractions of the computed flutter speed")  # fmt: skip
     p.add_argument("--step-s", type=float, default=2.0, help="sim seconds watched per step")
-    p.add_argument("--rate-factor", type=float, default=2.0, help="sim seconds per wall second")
-    p.add_argument("--amplitude", type=float, default=1.0, help="blast ℘_m at each step")
+    p.add_argument("--rate-factor", type=float, default=1.0, help="sim seconds per wall second")
+    p.add_argument("--amplitude", type=float, default=0.02, help="blast ℘_m at each step")
     p.add_argument("--tau-p", type=float, default=5.0, help="blast τ_p at each step")
     p.add_argument("--viewer", action="store_true", help="open rerun live (spawn a viewer)")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
@@ -76,19 +76,26 @@ def main(argv=None) -> int:
 
     from .launcher import start_nodes
 
+    # node-qualified overrides: a node's own section in the params file beats a plain -p
+    bridge = ["mode:=spawn"] if args.viewer else ["mode:=save", f"rrd_path:={os.path.abspath(rrd)}"]
     node_args = {
-        "simulator": ["-p", f"rate_factor:={args.rate_factor}"],
-        "recorder": ["-p", f"output:={bag}"],
-        "rerun_bridge": (
-            ["-p", "mode:=spawn"] if args.viewer else ["-p", "mode:=save", "-p", f"rrd_path:={rrd}"]
-        ),  # fmt: skip
+        "simulator": [f"rate_factor:={float(args.rate_factor)}"],
+        "pulse_injector": ["schedule_kind:=['blast']", "schedule_t_start:=[1.0e9]"],
+        "recorder": [f"output:={os.path.abspath(bag)}"],
+        "rerun_bridge": bridge,
     }
+    node_args = {n: [x for a in v for x in ("-p", f"{n}:{a}")] for n, v in node_args.items()}
     nodes = ["simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge"]
     launch = start_nodes(args.config, nodes, extra_args=node_args, env=env)
     try:
-        steps = _fly(args, wing, fr, U_F)
-    finally:
+        if launch.skipped or not launch.alive():
+            raise RuntimeError("not every node started: " + (", ".join(launch.skipped) or "exit"))
+        steps = _fly(args, wing, fr, U_F, launch)
+    except RuntimeError as e:
+        print(f"[flight-test] error: {e}", file=sys.stderr, flush=True)
         launch.stop()
+        return 1
+    launch.stop()
     _summary(steps, U_F, unit, res)
     for path in (bag,) + (() if args.viewer else (rrd,)):
         ok = os.path.exists(path) and os.path.getsize(path) > 0
@@ -98,10 +105,10 @@ def main(argv=None) -> int:
     return 0
 
 
-def _fly(args, wing, fractions, U_F):
+def _fly(args, wing, fractions, U_F, launch):
     from .flight_director import Director
 
-    director = Director(wing)
+    director = Director(wing, alive=launch.alive)
     steps = []
     try:
         director.wait_ready(timeout=60.0)

@@ -43,11 +43,14 @@ def missing(name: str, bin_dir: Path | None = None) -> str | None:
 
 
 def command(name: str, config, extra_args=(), bin_dir: Path | None = None) -> list[str]:
-    """The command line of one node."""
+    """The command line of one node; ``extra_args`` is a list for every node or a dict of lists
+    by node name."""
     cmd = [str(Path(bin_dir or default_bin_dir()) / name), "--ros-args"]
     cmd += ["--params-file", str(Path(config).resolve())]
     if name not in OWN_CLOCK:
         cmd += ["-p", "use_sim_time:=true"]
+    if isinstance(extra_args, dict):
+        extra_args = extra_args.get(name, ())
     extra = list(extra_args or ())
     if extra:
         cmd += extra if extra[0] == "--ros-args" else ["--ros-args", *extra]

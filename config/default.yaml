@@ -33,16 +33,16 @@ pulse_injector:
   ros__parameters:
     schedule_kind: ["blast"]
     schedule_t_start: [0.5]
-    schedule_amplitude: [1.0]
+    schedule_amplitude: [0.02]
     schedule_tau_p: [15.0]
     schedule_tau_w: [1.0]
     period_s: 0.0                 # 0: no periodic events
     periodic_kind: "blast"
-    periodic_amplitude: 1.0
+    periodic_amplitude: 0.02
     periodic_tau_p: 15.0
     periodic_tau_w: 1.0
     demand_kind: "blast"
-    demand_amplitude: 1.0
+    demand_amplitude: 0.02
     demand_tau_p: 15.0
     demand_tau_w: 1.0
     demand_lead_s: 0.05           # on-demand events start this far ahead of the sim clock
