@@ -96,7 +96,7 @@ def main(argv=None) -> int:
         launch.stop()
         return 1
     launch.stop()
-    _summary(steps, U_F, unit, res)
+    _summary(steps, U_F, unit, res, wing)
     for path in (bag,) + (() if args.viewer else (rrd,)):
         ok = os.path.exists(path) and os.path.getsize(path) > 0
         print(f"[flight-test] {'wrote' if ok else 'MISSING'} {path}", flush=True)
@@ -134,12 +134,29 @@ def _fmt(xs):
     return f"{xs[-1]:+.4f}" if xs else "  —  "
 
 
-def _summary(steps, U_F, unit, res) -> None:
+def least_damped(wing, V: float) -> tuple[float, float]:
+    """ζ and ω (rad/s) of the least-damped oscillatory eigenvalue of A at speed parameter V."""
+    import numpy as np
+
+    from .model.statespace import build
+
+    lam = np.linalg.eigvals(build(wing.at_speed(V)).A)
+    lam = lam[lam.imag > 1e-9]
+    i = int(np.argmax(lam.real))
+    return float(-lam[i].real / abs(lam[i])), float(lam[i].imag * V * wing.omega_alpha)
+
+
+def _summary(steps, U_F, unit, res, wing) -> None:
     print()
-    print(f"{'step':>4}  {'speed ' + unit:>12}  {'% V_F':>6}  {'ζ (monitor)':>12}  verdict")
+    print(f"{'step':>4}  {'speed ' + unit:>12}  {'% V_F':>6}  {'ζ monitor':>10}  {'ζ eigen':>8}  "
+          f"{'ω monitor':>10}  {'ω eigen':>8}  verdict")  # fmt: skip
     for i, st in enumerate(steps):
-        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(st.damping):>12}  "
+        z_e, w_e = least_damped(wing, st.fraction * res.V_F)
+        w_m = f"{st.frequency[-1]:.2f}" if st.frequency else "—"
+        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(st.damping):>10}  "
+              f"{z_e:>+8.4f}  {w_m:>10}  {w_e:>8.2f}  "
               f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
+    print("(ζ: damping ratio, negative = growing; ω in rad/s; eigen = the least-damped root of A)")
     print(f"computed flutter speed (state space): {U_F:.2f} {unit}, k_F = {res.k_F:.3f}")
     print()
     sys.stdout.flush()
