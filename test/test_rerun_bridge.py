@@ -169,16 +169,29 @@ def test_bridge_writes_rrd_from_dds(node, tmp_path, ros_env):
     assert c["/flutter/vg/branches"]["static"] >= 1  # the diagram from /wing/config's params
 
 
-def test_bridge_refuses_bad_mode(ros_env):
-    r = subprocess.run(
-        [BRIDGE, "--ros-args", "-p", "mode:=bogus"],
-        env=ros_env,
-        capture_output=True,
-        text=True,
-        timeout=30,
-    )
-    assert r.returncode == 2
-    assert "parameter 'mode' = 'bogus' is invalid" in r.stderr
+def refused(args, env):
+    r = subprocess.run([BRIDGE, "--ros-args", *args], env=env, capture_output=True, text=True,
+                       timeout=30)  # fmt: skip
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and "] [rcl]: " not in ln]
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+def test_bridge_refuses_bad_parameters_in_one_line(tmp_path, ros_env):
+    out = tmp_path / "never.rrd"
+    save = ["-p", "mode:=save", "-p", f"rrd_path:={out}"]
+    assert "parameter 'mode' = 'bogus' is invalid" in refused(["-p", "mode:=bogus"], ros_env)
+    assert "'port'" in refused(["-p", "mode:=serve", "-p", "port:=abc"], ros_env)
+    assert "'color_span_s'" in refused([*save, "-p", "color_span_s:=inf"], ros_env)
+    assert "rrd_path" in refused(["-p", "mode:=save", "-p", "rrd_path:=/nonexistent/x.rrd"],
+                                 ros_env)  # fmt: skip
+    assert "url" in refused(["-p", "mode:=grpc", "-p", "url:=http://127.0.0.1:1/"], ros_env)
+    cfg = tmp_path / "bridge.yaml"  # the wing's '/**' keys are fine, a typo in ours is not
+    cfg.write_text("/**:\n  ros__parameters:\n    speed: 1.0\n"
+                   "rerun_bridge:\n  ros__parameters:\n    colour: 5\n")  # fmt: skip
+    line = refused(["--params-file", str(cfg), *save], ros_env)
+    assert "unknown parameter 'colour'" in line and f"{cfg}:6" in line
+    assert not out.exists()
 
 
 def test_bridge_serves_on_loopback_only(node, ros_env):

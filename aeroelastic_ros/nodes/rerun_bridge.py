@@ -13,6 +13,7 @@ phase portrait; 0 = the whole run).
 
 from __future__ import annotations
 
+import re
 import sys
 
 import rclpy
@@ -30,9 +31,11 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from ..model.params import SPECS, Spec
 from ..viz.blueprint import make_blueprint
 from ..viz.collector import Collector
 from ..viz.sinks import MODES, close_sink, open_sink
+from . import ros_params
 
 # SensorDataQoS policies (best effort, volatile) with room for ~1 s of 1 kHz samples.
 TELEMETRY_QOS = QoSProfile(
@@ -57,54 +60,72 @@ SUBSCRIPTIONS = [
 ]
 
 
+NODE_SPECS: dict[str, Spec] = {
+    s.name: s
+    for s in [
+        Spec("mode", "choice", "where the recording goes", choices=MODES, default="spawn"),
+        Spec("url", "str", "gRPC address of a viewer or server (mode grpc)",
+             default="rerun+http://127.0.0.1:9876/proxy"),
+        Spec("rrd_path", "str", ".rrd file to write (mode save)", default=""),
+        Spec("port", "int", "port on 127.0.0.1 (modes spawn, serve)", "-", 1, 65535,
+             default=9876),
+        Spec("flush_period_s", "float", "period of the bulk logging", "s", 0.005, 10.0,
+             default=0.05),
+        Spec("phase_stride", "int", "keep every n-th sample in the 3-D line", "-", 1, 1000,
+             default=4),
+        Spec("color_by", "choice", "colour of the 3-D line", choices=("time", "verdict"),
+             default="time"),
+        Spec("color_span_s", "float", "sim time over which the time colours run once", "s", 0,
+             1e6, True, default=60.0),
+        Spec("window_s", "float", "time series show this long before the cursor (0: all)", "s",
+             0, 1e6, default=30.0),
+        Spec("phase_window_s", "float", "the 3-D line shows this long before the cursor "
+             "(0: all)", "s", 0, 1e6, default=0.0),
+    ]
+}  # fmt: skip
+
+
+def file_line(key: str, argv) -> str:
+    """' (FILE:LINE)' of ``key`` in a ``--params-file`` of the command line, or ''."""
+    args = list(sys.argv if argv is None else argv)
+    for i, a in enumerate(args[:-1]):
+        if a == "--params-file":
+            try:
+                with open(args[i + 1]) as f:
+                    for n, line in enumerate(f, 1):
+                        if re.match(rf"\s*{re.escape(key)}\s*:", line):
+                            return f" ({args[i + 1]}:{n})"
+            except OSError:
+                pass
+    return ""
+
+
 class RerunBridge(Node):
     """Thin shell: ROS callbacks feed a Collector, a timer flushes it to the recording."""
 
-    def __init__(self):
+    def __init__(self, argv=None):
         super().__init__("rerun_bridge")
-        p = {
-            "mode": self.declare_parameter("mode", "spawn").value,
-            "url": self.declare_parameter("url", "rerun+http://127.0.0.1:9876/proxy").value,
-            "rrd_path": self.declare_parameter("rrd_path", "").value,
-            "port": self.declare_parameter("port", 9876).value,
-            "flush_period_s": self.declare_parameter("flush_period_s", 0.05).value,
-            "phase_stride": self.declare_parameter("phase_stride", 4).value,
-            "color_by": self.declare_parameter("color_by", "time").value,
-            "color_span_s": self.declare_parameter("color_span_s", 60.0).value,
-            "window_s": self.declare_parameter("window_s", 30.0).value,
-            "phase_window_s": self.declare_parameter("phase_window_s", 0.0).value,
-        }
-        if p["mode"] not in MODES:
-            raise ValueError(f"parameter 'mode' = {p['mode']!r} is invalid: allowed {MODES}")
-        period = float(p["flush_period_s"])
-        if not 0.005 <= period <= 10.0:
-            raise ValueError(f"parameter 'flush_period_s' = {period!r} is invalid: [0.005, 10]")
-        span = float(p["color_span_s"])
-        if not span > 0:
-            raise ValueError(f"parameter 'color_span_s' = {span!r} is invalid: > 0")
-        for key in ("window_s", "phase_window_s"):
-            if not 0.0 <= float(p[key]) <= 1e6:
-                raise ValueError(f"parameter '{key}' = {p[key]!r} is invalid: [0, 1e6] (0: all)")
+        p = ros_params.declare_specs(self, NODE_SPECS)
+        # the wing's keys reach every node from the '/**' section of a shared file: not ours
+        unknown = [k for k in ros_params.unknown_overrides(self) if k not in SPECS]
+        if unknown:
+            raise ValueError(
+                f"unknown parameter '{unknown[0]}'{file_line(unknown[0], argv)} for "
+                f"rerun_bridge: allowed {', '.join(sorted(NODE_SPECS))}"
+            )
         self.collector = Collector(
-            phase_stride=int(p["phase_stride"]), color_by=p["color_by"], color_span_s=span
+            phase_stride=p["phase_stride"], color_by=p["color_by"], color_span_s=p["color_span_s"]
         )
         self.mode = p["mode"]
         self.rec = rr.RecordingStream("aeroelastic_ros")
-        self._proc = open_sink(
-            self.rec,
-            self.mode,
-            make_blueprint(
-                window_s=float(p["window_s"]), phase_window_s=float(p["phase_window_s"])
-            ),
-            url=p["url"],
-            rrd_path=p["rrd_path"],
-            port=int(p["port"]),
-        )
+        bp = make_blueprint(window_s=p["window_s"], phase_window_s=p["phase_window_s"])
+        self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=p["rrd_path"],
+                               port=p["port"])  # fmt: skip
         self.logged: dict[str, int] = {}
         for topic, kind, qos in SUBSCRIPTIONS:
             self.create_subscription(kind, topic, self._callback(topic), qos)
         self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(period, self.flush)
+        self.create_timer(p["flush_period_s"], self.flush)
         self.create_timer(1.0, self._publish_diagnostics)
         where = {"save": p["rrd_path"], "grpc": p["url"]}.get(self.mode, f"127.0.0.1:{p['port']}")
         self.get_logger().info(f"logging to rerun ({self.mode}: {where})")
@@ -144,32 +165,36 @@ class RerunBridge(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0); bad input exits 2
+    with one line on stderr."""
     try:
-        node = RerunBridge()
-    except ValueError as e:
-        print(f"rerun_bridge: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
+        rclpy.init(args=args)
+    except Exception as e:  # rcl refuses the command line or a parameter file
+        print(f"rerun_bridge: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 130
+    node = executor = None
     try:
-        from rclpy.experimental import EventsExecutor
+        node = RerunBridge(args)
+        try:
+            from rclpy.experimental import EventsExecutor
 
-        executor = EventsExecutor()
-    except ImportError:
-        executor = rclpy.executors.SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
+            executor = EventsExecutor()
+        except ImportError:
+            executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
         while rclpy.ok():  # EventsExecutor.spin() does not return on SIGINT; spin_once does
             executor.spin_once(timeout_sec=0.1)
+    except ValueError as e:
+        print(f"rerun_bridge: error: {str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.close()
-        executor.shutdown()
-        node.destroy_node()
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
         rclpy.try_shutdown()
     return 0
 
