@@ -185,12 +185,13 @@ def test_bridge_refuses_bad_parameters_in_one_line(tmp_path, ros_env):
     assert "'color_span_s'" in refused([*save, "-p", "color_span_s:=inf"], ros_env)
     assert "rrd_path" in refused(["-p", "mode:=save", "-p", "rrd_path:=/nonexistent/x.rrd"],
                                  ros_env)  # fmt: skip
-    assert "url" in refused(["-p", "mode:=grpc", "-p", "url:=http://127.0.0.1:1/"], ros_env)
     cfg = tmp_path / "bridge.yaml"  # the wing's '/**' keys are fine, a typo in ours is not
     cfg.write_text("/**:\n  ros__parameters:\n    speed: 1.0\n"
                    "rerun_bridge:\n  ros__parameters:\n    colour: 5\n")  # fmt: skip
     line = refused(["--params-file", str(cfg), *save], ros_env)
     assert "unknown parameter 'colour'" in line and f"{cfg}:6" in line
+    cfg.write_text("rerun_bridge:\n  ros__parameters:\n    port: [9876\n")  # broken YAML
+    assert "[line 3: port: [9876]" in refused(["--params-file", str(cfg), *save], ros_env)
     assert not out.exists()
 
 

@@ -100,6 +100,20 @@ def file_line(key: str, argv) -> str:
     return ""
 
 
+def rcl_error_text(e: Exception) -> str:
+    """rcl's complaint in one line, with the offending line of a params file quoted."""
+    text = " ".join(str(e).split())
+    m = re.search(r"--params-file (\S+)'.*near line (\d+)", text)
+    if m:
+        try:
+            with open(m.group(1)) as f:
+                line = f.read().splitlines()[int(m.group(2)) - 1].strip()
+            text += f" [line {m.group(2)}: {line}]"
+        except (OSError, IndexError):
+            pass
+    return text
+
+
 class RerunBridge(Node):
     """Thin shell: ROS callbacks feed a Collector, a timer flushes it to the recording."""
 
@@ -170,7 +184,7 @@ def main(args=None) -> int:
     try:
         rclpy.init(args=args)
     except Exception as e:  # rcl refuses the command line or a parameter file
-        print(f"rerun_bridge: error: {' '.join(str(e).split())}", file=sys.stderr)
+        print(f"rerun_bridge: error: {rcl_error_text(e)}", file=sys.stderr)
         return 2
     node = executor = None
     try:
