@@ -19,6 +19,7 @@ import heapq
 import json
 import math
 import queue
+import struct
 import sys
 import threading
 import time
@@ -32,6 +33,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -77,6 +79,83 @@ NODE_DYNAMIC = (
 _I = {name: OUTPUTS.index(name) for name in OUTPUTS}
 _FREE_RUN_BATCH = 50  # samples per lock-free check of the flags in free-run
 _MAX_BEHIND_S = 1.0  # wall seconds behind schedule after which pacing re-anchors
+
+
+_TELEMETRY_OUT = tuple(
+    _I[n] for n in ("h", "alpha", "h_dot", "alpha_rate", "xi", "xi_dot", "N", "lift", "moment")
+)
+"""The outputs one telemetry sample carries, in the argument order of :class:`TelemetryCDR`."""
+
+
+def telemetry_messages(stamp: Time, h, alpha, h_dot, alpha_rate, xi, xi_dot, N, lift, moment):
+    """The four telemetry messages of one sample (docs/interfaces.md)."""
+    js = JointState(name=["plunge", "pitch"], position=[h, alpha], velocity=[h_dot, alpha_rate])
+    js.effort = [-lift, moment]
+    js.header.stamp = stamp
+    ph = PointStamped()
+    ph.header.stamp, ph.header.frame_id = stamp, "phase_space"
+    ph.point.x, ph.point.y, ph.point.z = xi, xi_dot, N
+    n = Vector3Stamped()
+    n.header.stamp, n.header.frame_id = stamp, "wing_ea"
+    n.vector.z = N
+    a = WrenchStamped()
+    a.header.stamp, a.header.frame_id = stamp, "wing_ea"
+    a.wrench.force.z, a.wrench.torque.y = lift, -moment
+    return js, ph, n, a
+
+
+def _cdr_const(*parts) -> bytes:
+    """CDR bytes of constant fields after a header stamp (payload offset 8): strings (uint32
+    length with the NUL, the bytes, the NUL) and uint32s, each 4-aligned; zero-padded to 8."""
+    b = bytearray(8)
+    for p in parts:
+        b += bytes(-len(b) % 4)
+        if isinstance(p, str):
+            data = p.encode() + b"\0"
+            b += struct.pack("<I", len(data)) + data
+        else:
+            b += struct.pack("<I", p)
+    b += bytes(-len(b) % 8)
+    return bytes(b[8:])
+
+
+class TelemetryCDR:
+    """The four telemetry messages of a sample as serialized CDR (little endian, as rmw_fastrtps
+    writes it), one ``struct.pack`` each instead of message setters and rclpy's serializer
+    (about 25 µs a message). Padding bytes are zero (rclpy leaves them uninitialised)."""
+
+    HEADER = b"\x00\x01\x00\x00"  # encapsulation: CDR_LE
+
+    def __init__(self):
+        c = _cdr_const("", 2, "plunge", "pitch", 2)  # frame_id, name[2], len(position)
+        self._js = struct.Struct(f"<4siI{len(c)}s2dI4x2dI4x2d")
+        self._js_const = c
+        self._phase_const = _cdr_const("phase_space")
+        self._wing_const = _cdr_const("wing_ea")
+        self._point = struct.Struct(f"<4siI{len(self._phase_const)}s3d")
+        self._vector = struct.Struct(f"<4siI{len(self._wing_const)}s3d")
+        self._wrench = struct.Struct(f"<4siI{len(self._wing_const)}s6d")
+
+    def pack(self, sec, nsec, h, alpha, h_dot, alpha_rate, xi, xi_dot, N, lift, moment):
+        """(JointState, PointStamped, Vector3Stamped, WrenchStamped) bytes, as
+        :func:`telemetry_messages` with the same arguments would serialize."""
+        H = self.HEADER
+        return (
+            self._js.pack(H, sec, nsec, self._js_const, h, alpha, 2, h_dot, alpha_rate, 2,
+                          -lift, moment),
+            self._point.pack(H, sec, nsec, self._phase_const, xi, xi_dot, N),
+            self._vector.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, N),
+            self._wrench.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, lift, 0.0, -moment, 0.0),
+        )  # fmt: skip
+
+    def matches(self, values=(0.1, -0.2, 3.0, -4.5, 5e-3, -6e3, 1.25, -7.5e4, 8.0e2)) -> bool:
+        """Whether packed bytes deserialize to exactly the messages they stand for."""
+        sec, nsec = 12, 345_678_901
+        ref = telemetry_messages(Time(sec=sec, nanosec=nsec), *values)
+        return all(
+            deserialize_message(b, type(m)) == m
+            for b, m in zip(self.pack(sec, nsec, *values), ref, strict=True)
+        )
 
 
 def _stamp(ns: int) -> Time:
@@ -181,14 +260,11 @@ class Simulator(Node):
         return (self.t0_ns + k * self.dt_ns) / 1e9
 
     def _init_messages(self):
-        self.m_js = JointState(name=["plunge", "pitch"])
-        self.m_phase = PointStamped()
-        self.m_phase.header.frame_id = "phase_space"
-        self.m_n = Vector3Stamped()
-        self.m_n.header.frame_id = "wing_ea"
-        self.m_aero = WrenchStamped()
-        self.m_aero.header.frame_id = "wing_ea"
         self.m_clock = ClockMsg()
+        self.cdr: TelemetryCDR | None = TelemetryCDR()
+        if not self.cdr.matches():  # never expected: then publish the message objects
+            self.get_logger().warning("telemetry CDR check failed; publishing messages")
+            self.cdr = None
 
     def start(self):
         self.loop_thread.start()
@@ -301,26 +377,16 @@ class Simulator(Node):
         return True
 
     def _publish_sample(self, ns: int, y: np.ndarray) -> None:
-        stamp = _stamp(ns)
-        lift, moment = float(y[_I["lift"]]), float(y[_I["moment"]])
-        js = self.m_js
-        js.header.stamp = stamp
-        js.position = [float(y[_I["h"]]), float(y[_I["alpha"]])]
-        js.velocity = [float(y[_I["h_dot"]]), float(y[_I["alpha_rate"]])]
-        js.effort = [-lift, moment]
-        self.pub_js.publish(js)
-        ph = self.m_phase
-        ph.header.stamp = stamp
-        ph.point.x, ph.point.y, ph.point.z = (float(y[_I[n]]) for n in ("xi", "xi_dot", "N"))
-        self.pub_phase.publish(ph)
-        m = self.m_n
-        m.header.stamp = stamp
-        m.vector.z = float(y[_I["N"]])
-        self.pub_n.publish(m)
-        a = self.m_aero
-        a.header.stamp = stamp
-        a.wrench.force.z, a.wrench.torque.y = lift, -moment
-        self.pub_aero.publish(a)
+        v = y.tolist()
+        if self.cdr is not None:  # serialized bytes, published raw (same bytes on the wire)
+            sec, nsec = divmod(ns, 1_000_000_000)
+            msgs = self.cdr.pack(sec, nsec, *(v[i] for i in _TELEMETRY_OUT))
+        else:
+            msgs = telemetry_messages(_stamp(ns), *(v[i] for i in _TELEMETRY_OUT))
+        self.pub_js.publish(msgs[0])
+        self.pub_phase.publish(msgs[1])
+        self.pub_n.publish(msgs[2])
+        self.pub_aero.publish(msgs[3])
         self._publish_clock(ns)
 
     def _publish_clock(self, ns: int, force: bool = False) -> None:

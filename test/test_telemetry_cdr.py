@@ -1,0 +1,99 @@
+"""The simulator's hand-packed telemetry CDR equals what the ROS serializers produce.
+
+Compared against the independent pure-Python encoder of mcap_ros2 (byte for byte; it writes
+zero padding like ours, where rclpy leaves padding bytes uninitialised), against rclpy's
+deserializer (the exact message back) and over real DDS (a raw publish arrives as the message).
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from mcap_ros2._dynamic import serialize_dynamic
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message, serialize_message
+
+from aeroelastic_ros.bag import definitions
+from aeroelastic_ros.nodes import qos
+from aeroelastic_ros.nodes.simulator import TelemetryCDR, telemetry_messages
+
+NAMES = [
+    "sensor_msgs/JointState",
+    "geometry_msgs/PointStamped",
+    "geometry_msgs/Vector3Stamped",
+    "geometry_msgs/WrenchStamped",
+]
+ENCODERS = {
+    n: serialize_dynamic(n, definitions.full_text(n).decode())[n] for n in NAMES
+}  # fmt: skip
+CDR = TelemetryCDR()
+values = st.floats(allow_nan=False, allow_subnormal=True, width=64)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    sec=st.integers(0, 2**31 - 1),
+    nsec=st.integers(0, 999_999_999),
+    v=st.lists(values, min_size=9, max_size=9),
+)
+def test_packed_bytes_equal_the_serializers(sec, nsec, v):
+    packed = CDR.pack(sec, nsec, *v)
+    msgs = telemetry_messages(Time(sec=sec, nanosec=nsec), *v)
+    for name, b, m in zip(NAMES, packed, msgs, strict=True):
+        assert b == ENCODERS[name](m), name  # byte for byte, -0.0 and inf included
+        assert len(b) == len(serialize_message(m))
+        back = deserialize_message(b, type(m))
+        assert back == m
+        assert serialize_message(back)[:12] == b[:12]  # encapsulation and stamp as rclpy's
+
+
+def test_padding_is_the_only_difference_from_rclpy():
+    """rclpy's bytes differ from ours only in alignment padding (ours zero): at most the
+    3 + 1 + 2 + 4 + 4 pad bytes of JointState and the 4 after a 7-character frame id."""
+    v = (0.1, -0.2, 3.0, -4.5, 5e-3, -6e3, 1.25, -7.5e4, -0.0)
+    packed = CDR.pack(7, 8, *v)
+    for b, m, pads in zip(packed, telemetry_messages(Time(sec=7, nanosec=8), *v), (14, 0, 4, 4),
+                          strict=True):  # fmt: skip
+        ref = serialize_message(m)
+        diff = [i for i in range(len(b)) if b[i] != ref[i]]
+        assert all(b[i] == 0 for i in diff) and len(diff) <= pads
+    assert CDR.matches()
+
+
+@pytest.fixture
+def ctx():
+    c = rclpy.Context()
+    rclpy.init(context=c)
+    yield c
+    rclpy.try_shutdown(context=c)
+
+
+def test_raw_publish_arrives_as_the_message(ctx):
+    """rclpy publishes the bytes as they are; a typed subscriber gets the equal message."""
+    node = rclpy.create_node("cdr_probe", context=ctx)
+    v = [float(i) for i in range(1, 10)]
+    msgs = telemetry_messages(Time(sec=3, nanosec=4), *v)
+    packed = CDR.pack(3, 4, *v)
+    topics = [f"/cdr_test/t{i}" for i in range(4)]
+    got = {t: [] for t in topics}
+    pubs = []
+    for t, m in zip(topics, msgs, strict=True):
+        node.create_subscription(type(m), t, got[t].append, qos.TELEMETRY)
+        pubs.append(node.create_publisher(type(m), t, qos.TELEMETRY))
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    end = time.monotonic() + 10
+    while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs):
+        ex.spin_once(timeout_sec=0.05)
+    for p, b in zip(pubs, packed, strict=True):
+        p.publish(b)
+    while time.monotonic() < end and not all(got.values()):
+        ex.spin_once(timeout_sec=0.05)
+    assert [got[t] for t in topics] == [[m] for m in msgs]
+    ex.shutdown()
+    node.destroy_node()
