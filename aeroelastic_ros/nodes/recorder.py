@@ -132,7 +132,7 @@ class Recorder(Node):
         self.get_logger().info(f"recording to {path}")
 
     def _declare(self, name, default, ptype, description):
-        descriptor = ParameterDescriptor(type=ptype, description=description)
+        descriptor = ParameterDescriptor(type=ptype, description=description, read_only=True)
         return self.declare_parameter(name, default, descriptor).value
 
     def start(self) -> None:
