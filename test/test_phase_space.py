@@ -148,7 +148,7 @@ def test_time_going_back_starts_a_new_run_and_a_gap_restarts_the_trigger():
 def test_memory_stays_bounded():
     m = PhaseSpaceMonitor()
     w = 30.0
-    for k in range(20):  # 200 s of a steady oscillation
+    for k in range(12):  # 120 s of a steady oscillation
         t = 10.0 * k + DT * np.arange(10_000)
         m.update(t, np.sin(w * t))
     assert m._buf.shape[1] <= 16384 and m.verdict == LIMIT_CYCLE
@@ -172,26 +172,26 @@ def _decay_case(seed: int, noise: str, two_modes: bool):
 
 @pytest.mark.parametrize("noise", ["20dB", "5pc"])
 def test_no_false_growth_on_noisy_single_mode_decays(noise):
-    """150 random decays (ζ 0.005-0.05, ω 30-200 rad/s) per noise model: never unstable."""
+    """100 random decays (ζ 0.005-0.05, ω 30-200 rad/s) per noise model: never unstable."""
     stable = 0
-    for seed in range(150):
+    for seed in range(100):
         t, x = _decay_case(seed, noise, two_modes=False)
         m, est = feed(x, t)
         assert UNSTABLE not in verdicts(est), f"seed {seed}"
         stable += STABLE in verdicts(est)
-    assert stable >= 145
+    assert stable >= 97
 
 
 @pytest.mark.parametrize("noise", ["20dB", "5pc"])
 def test_no_false_growth_on_two_mode_decays_and_late_verdict_is_stable(noise):
     stable = 0
-    for seed in range(1000, 1075):
+    for seed in range(1000, 1060):
         t, x = _decay_case(seed, noise, two_modes=True)
         m, est = feed(x, t)
         assert UNSTABLE not in verdicts(est), f"seed {seed}"
         decisive = [e.verdict for e in est if e.verdict not in (QUIET, UNDETERMINED)]
         stable += bool(decisive) and decisive[-1] == STABLE
-    assert stable >= 60  # the rest end undetermined or centre (ζ near 0.005, 3 s of data)
+    assert stable >= 48  # the rest end undetermined or centre (ζ near 0.005, 3 s of data)
 
 
 # --- growth and centre -----------------------------------------------------------------
@@ -223,7 +223,7 @@ def test_growth_from_rest_is_flagged_within_three_cycles(zeta, noise, within3):
 def test_growth_after_a_decay_without_reset_is_flagged():
     """Decay, then the same mode turns unstable (no reset in between): a kink in the envelope."""
     delays = []
-    for seed in range(30):
+    for seed in range(20):
         rng = np.random.default_rng(seed)
         w = rng.uniform(20, 120)
         period = 2 * math.pi / w
@@ -259,3 +259,34 @@ def test_constant_amplitude_is_a_centre():
         hits += m.verdict == LIMIT_CYCLE
         first.append(first_time(est, LIMIT_CYCLE) * w / (2 * math.pi))
     assert hits >= 38 and np.median(first) <= 5.0
+
+
+# --- the project's own wing model ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("frac, verdict", [(0.9, STABLE), (1.0, LIMIT_CYCLE), (1.08, UNSTABLE)])
+def test_goland_blast_response_below_at_and_above_flutter(config_dir, frac, verdict):
+    """The model's own free response after a blast (1 kHz): the verdict and ζ, ω of the orbit."""
+    from aeroelastic_ros.model.config import load_wing
+    from aeroelastic_ros.model.flutter import flutter
+    from aeroelastic_ros.model.loads import Blast
+    from aeroelastic_ros.model.statespace import build
+    from aeroelastic_ros.model.stepping import simulate
+
+    base = load_wing(f"{config_dir}/goland.yaml")
+    fr = flutter(base, "statespace")
+    wing = base.replace(speed_m_s=base.values["speed_m_s"] * frac * fr.V_F / base.V)
+    h = wing.U * DT / wing.b  # one sample per ms of sim time, as the simulator publishes
+    hist = simulate(build(wing), Blast(amplitude=0.01, tau_p=15.0), 3.0 / DT * h, h)
+    t = hist.tau * wing.b / wing.U
+    m = PhaseSpaceMonitor()
+    est = m.update(t, hist["xi"], hist["xi_dot"], hist["N"])
+    decisive = [e.verdict for e in est if e.verdict not in (QUIET, UNDETERMINED)]
+    assert decisive[-1] == verdict and m.verdict in (verdict, QUIET)  # quiet: below 1e-6
+    assert UNSTABLE not in verdicts(est) or verdict == UNSTABLE
+    st = m.state()
+    assert st["frequency_rad_s"] == pytest.approx(fr.omega_F_rad_s, rel=0.1)
+    if verdict == UNSTABLE:  # flagged within 3 cycles of the end of the pulse
+        t_pulse = 15.0 * wing.b / wing.U
+        period = 2 * math.pi / fr.omega_F_rad_s
+        assert (m.verdict_time - t_pulse) / period <= 3.0

@@ -4,19 +4,24 @@ Cycles are cut at the extremes of ξ (the Poincaré sections ξ' = 0 on either s
 found on a lightly low-passed copy of ξ with a hysteresis that scales with the measured noise and
 with the last peak-to-peak swing, so noise cannot fake an extreme. At every extreme the raw samples
 of the last full period (extreme to extreme of the same sign) are fitted by least squares with
-``c + d (t - t_c) + a cos ω(t - t_c) + b sin ω(t - t_c)`` (ω from that period); the amplitude
-``A = hypot(a, b)`` of ξ at the window centre t_c is one point of the envelope, with a standard
-error from the fit inflated for correlated residuals (a second mode, coloured noise). There are
-two such points per cycle (windows overlap by half a period). The slope of ln A over the last
-``window_half_cycles`` points (ordinary least squares, correlated errors accounted for) gives the
-logarithmic decrement δ per cycle and ζ = δ / sqrt(4π² + δ²) with a standard error.
+``c + d (t - t_c) + e^{σ (t - t_c)} (a cos ω(t - t_c) + b sin ω(t - t_c))`` (σ: the current
+envelope rate; ω: from the period, refined by two Gauss-Newton steps). ``A = hypot(a, b)`` at the
+window centre t_c is one point of the envelope, with a standard error from the fit, inflated for
+correlated residuals (another mode, coloured noise). There are two points per cycle (windows
+overlap by half a period). The weighted least-squares slope of ln A over the last
+``window_half_cycles`` points (neighbour correlation 1/2 accounted for, widened by the reduced
+χ² when the envelope is ragged) gives the log decrement δ per cycle, ζ = δ / sqrt(4π² + δ²) and
+a standard error. Growth is also tested on the latest ``fast_half_cycles`` points alone (onset
+within about 2.5 cycles); every growth call must be confirmed by a matrix pencil on the same
+samples (:mod:`identification`): its dominant mode near ω must grow too, and on the short window
+no second oscillatory mode may exceed ``mix_ratio`` (beats of two modes swell an envelope).
 
-Verdicts (thresholds in :class:`MonitorParams`):
+Verdicts (thresholds in :class:`MonitorParams`, k = ``significance``):
 
 - ``quiet``: the latest amplitude is below the noise floor (or no extreme for a few periods);
 - ``undetermined``: too few points, or periods inconsistent (several modes, beats);
 - ``stable focus``: ζ > zeta_threshold and ζ - k·SE > 0;
-- ``unstable focus``: ζ < -zeta_threshold and ζ + k·SE < 0;
+- ``unstable focus``: ζ < -zeta_threshold and ζ + k·SE < 0, confirmed as above;
 - ``limit cycle / centre``: |ζ| + k·SE <= centre_band over a window covering >= centre_min_cycles.
 
 Samples may be fed one at a time (pure Python, a few µs) or as numpy batches (vectorised); both
@@ -27,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.signal import lfilter
@@ -73,7 +78,8 @@ class MonitorParams:
     noise_memory_samples: float = 1000.0  # time constant (samples) of the noise-level estimate
     max_fit_samples: int = 2000  # longer windows are fitted on every k-th sample
     pencil_order: int = 6  # exponentials in the matrix-pencil check of a growth call
-    mix_ratio: float = 0.2  # a second mode this strong forbids a growth call on < min points
+    chi2_cap: float = 4.0  # the fast test widens by at most this (variance) for a ragged envelope
+    mix_ratio: float = 0.1  # a second mode this strong forbids a growth call on < min points
     pencil_samples_per_period: float = 16.0  # its decimation
 
     def __post_init__(self):
@@ -169,7 +175,8 @@ class _Trigger:
     y2: float = 0.0
     x1: float = math.nan
     x2: float = math.nan
-    have_x2: bool = False
+    x3: float = math.nan
+    nprev: int = 0  # previous raw samples held (up to 3, for the third difference)
     ema: float = 0.0
     k: int = 0
     dt: float = math.nan
@@ -335,14 +342,14 @@ class PhaseSpaceMonitor:
 
     def _delta(self, ema_hat: float) -> float:
         p, tr = self.params, self._tr
-        sigma = math.sqrt(max(ema_hat, 0.0) / 6.0) * tr.gain
+        sigma = math.sqrt(max(ema_hat, 0.0) / 20.0) * tr.gain
         return max(p.quiet_amplitude, p.hysteresis_sigma * sigma, p.hysteresis_rel * tr.pp_last)
 
     def _noise_sigma(self) -> float:
         tr = self._tr
         if tr.k == 0:
             return 0.0
-        return math.sqrt(max(tr.ema / (1.0 - (1.0 - self._beta) ** tr.k), 0.0) / 6.0)
+        return math.sqrt(max(tr.ema / (1.0 - (1.0 - self._beta) ** tr.k), 0.0) / 20.0)
 
     # scalar path ---------------------------------------------------------------
     def _scalar(self, t, x, xd, n, out) -> None:
@@ -367,7 +374,7 @@ class PhaseSpaceMonitor:
             tr.started = True
             tr.y1 = tr.y2 = x
             self._buf[4, self._len - 1] = x
-            tr.x1 = x
+            tr.x1, tr.nprev = x, 1
             tr.hi = _Extreme(i, x)
             tr.lo = _Extreme(i, x)
             self._t_prev = t
@@ -375,11 +382,12 @@ class PhaseSpaceMonitor:
         if tr.dt != tr.dt:
             tr.dt = t - self._t_prev
             self._set_alpha()
-        if tr.have_x2:
-            d2 = (x - 2.0 * tr.x1) + tr.x2
-            tr.ema = self._beta * (d2 * d2) + (1.0 - self._beta) * tr.ema
+        if tr.nprev >= 3:  # third difference: white noise, hardly any of the oscillation
+            d3 = ((x - 3.0 * tr.x1) + 3.0 * tr.x2) - tr.x3
+            tr.ema = self._beta * (d3 * d3) + (1.0 - self._beta) * tr.ema
             tr.k += 1
-        tr.x2, tr.x1, tr.have_x2 = tr.x1, x, True
+        tr.x3, tr.x2, tr.x1 = tr.x2, tr.x1, x
+        tr.nprev = min(tr.nprev + 1, 3)
         a, ca = tr.alpha, 1.0 - tr.alpha
         tr.y1 = a * x + ca * tr.y1
         tr.y2 = y = a * tr.y1 + ca * tr.y2
@@ -421,7 +429,7 @@ class PhaseSpaceMonitor:
         p = self.params
         size = t.size
         pos = 0
-        while pos < size and not self._tr.have_x2:
+        while pos < size and self._tr.nprev < 3:
             self._push(t[pos], x[pos], xd[pos], n[pos], out)
             pos += 1
         if pos >= size:
@@ -441,15 +449,15 @@ class PhaseSpaceMonitor:
             span = tr.period / tr.dt / 2.0 if tr.period == tr.period else 256.0
             end = min(size, pos + int(min(max(span, 64.0), 4096.0)))
             xs = x[pos:end]
-            prev2 = np.concatenate(([tr.x2, tr.x1], xs))
-            d2 = (prev2[2:] - 2.0 * prev2[1:-1]) + prev2[:-2]
-            ema = lfilter([beta], [1.0, -cb], d2 * d2, zi=[cb * tr.ema])[0]
+            p3 = np.concatenate(([tr.x3, tr.x2, tr.x1], xs))
+            d3 = ((p3[3:] - 3.0 * p3[2:-1]) + 3.0 * p3[1:-2]) - p3[:-3]
+            ema = lfilter([beta], [1.0, -cb], d3 * d3, zi=[cb * tr.ema])[0]
             ks = (tr.k + np.arange(1, xs.size + 1)).astype(float)
             ema_hat = ema / (1.0 - cb**ks)
             a, ca = tr.alpha, 1.0 - tr.alpha
             y1 = lfilter([a], [1.0, -ca], xs, zi=[ca * tr.y1])[0]
             y2 = lfilter([a], [1.0, -ca], y1, zi=[ca * tr.y2])[0]
-            sigma = np.sqrt(np.maximum(ema_hat, 0.0) / 6.0) * tr.gain
+            sigma = np.sqrt(np.maximum(ema_hat, 0.0) / 20.0) * tr.gain
             floor = max(p.quiet_amplitude, p.hysteresis_rel * tr.pp_last)
             delta = np.maximum(floor, p.hysteresis_sigma * sigma)
             rmax = np.maximum.accumulate(np.concatenate(([tr.hi.value], y2)))[1:]
@@ -478,7 +486,7 @@ class PhaseSpaceMonitor:
             tr.ema = float(ema[last])
             tr.k += last + 1
             tr.y1, tr.y2 = float(y1[last]), float(y2[last])
-            tr.x1, tr.x2 = float(prev2[last + 2]), float(prev2[last + 1])
+            tr.x1, tr.x2, tr.x3 = float(p3[last + 3]), float(p3[last + 2]), float(p3[last + 1])
             self._t_prev = float(t[pos + last])
             if hit >= 0:
                 ti = float(t[pos + hit])
@@ -700,7 +708,7 @@ class PhaseSpaceMonitor:
         growth = fit if verdict == UNSTABLE else None
         if growth is None and len(pts) >= p.fast_half_cycles:
             # an envelope that is not one exponential (beats of two modes) widens this test too
-            fast = self._slope(pts[-p.fast_half_cycles :], inflate=fit.chi2)
+            fast = self._slope(pts[-p.fast_half_cycles :], inflate=min(fit.chi2, p.chi2_cap))
             if self._classify(fast) == UNSTABLE:
                 growth = fast
         if growth is not None:
@@ -783,5 +791,4 @@ __all__ = [
     "UNDETERMINED",
     "UNSTABLE",
     "VERDICTS",
-    "asdict",
 ]
