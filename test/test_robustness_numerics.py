@@ -1,0 +1,171 @@
+"""Numerics at the edges: past flutter, sweep ±85°, the highest speed, stiff parameters
+(frequency_ratio 20, mass_ratio 1e4 and 0.5). Never a NaN or inf on any topic or in a bag; the
+amplitude limit stops the run with a diagnostic.
+
+* model level, every case and both reductions: stepping a blast response, every output stays
+  finite until the simulator's default amplitude limit (|ξ| 2, |α| 0.5 rad) would stop it;
+* node level, a sample of the cases: the installed simulator, recorded by the installed recorder;
+  every floating-point field of every message in the bag is finite, and the stop is reported.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
+
+from aeroelastic_ros.model import build, make_wing
+from aeroelastic_ros.model.flutter import flutter
+from aeroelastic_ros.model.loads import Blast
+from aeroelastic_ros.model.statespace import OUTPUTS
+from aeroelastic_ros.model.stepping import Stepper
+from aeroelastic_ros.nodes import qos
+
+SECTION = {
+    "mass_ratio": 10.0, "frequency_ratio": 0.5, "radius_of_gyration": 0.5,
+    "static_unbalance": 0.125, "elastic_axis": -0.2, "speed": 1.0, "sweep_deg": 15.0,
+    "aspect_ratio": 6.0,
+}  # fmt: skip
+CASES = {
+    "past flutter (1.5 V_F)": {"speed": 1.5 * 1.68},
+    "sweep +85 deg": {"sweep_deg": 85.0},
+    "sweep -85 deg": {"sweep_deg": -85.0},
+    "highest speed V = 100": {"speed": 100.0},
+    "frequency_ratio 20": {"frequency_ratio": 20.0},
+    "mass_ratio 1e4": {"mass_ratio": 1e4},
+    "mass_ratio 0.5": {"mass_ratio": 0.5, "radius_of_gyration": 0.5, "static_unbalance": 0.1},
+    "sweep 85, V = 100, omega_bar 20": {"sweep_deg": 85.0, "speed": 100.0,
+                                        "frequency_ratio": 20.0},
+}  # fmt: skip
+LIMIT_XI, LIMIT_ALPHA = 2.0, 0.5
+DT = 0.001  # s, the simulator's default step
+
+
+def response(values: dict, steps: int = 6000):
+    """Step a blast response like the simulator does; (outputs until the limit, stopped at)."""
+    wing = make_wing(values)
+    h = wing.U * DT / wing.b
+    st = Stepper(build(wing), h)
+    st.loads.add(Blast(amplitude=1.0, tau_p=15.0, tau0=0.0))
+    rows = []
+    for k in range(steps):
+        st.advance()
+        y = st.outputs()
+        rows.append(y)
+        if not np.isfinite(y).all():
+            return np.array(rows), ("non-finite", k)
+        if abs(y[OUTPUTS.index("xi")]) >= LIMIT_XI or abs(y[OUTPUTS.index("alpha")]) >= LIMIT_ALPHA:
+            return np.array(rows), ("limit", k)
+    return np.array(rows), None
+
+
+@pytest.mark.parametrize("reduction", ["section", "modal"])
+@pytest.mark.parametrize("case", list(CASES))
+def test_model_stays_finite_until_the_amplitude_limit(case, reduction):
+    rows, stop = response({**SECTION, **CASES[case], "reduction": reduction})
+    assert stop is None or stop[0] == "limit", f"{case}: non-finite output at step {stop[1]}"
+    assert np.isfinite(rows).all()
+    if case.startswith("past flutter") or "V = 100" in case or case.startswith("highest"):
+        assert stop is not None, f"{case}: no growth to the limit in {len(rows)} steps"
+
+
+def test_past_flutter_case_is_past_flutter():
+    fr = flutter(make_wing(SECTION), "statespace")
+    assert 1.5 * 1.68 > 1.2 * fr.V_F  # the "past flutter" case is really past it
+
+
+# ---- node level: the simulator recorded -------------------------------------------------
+NODE_CASES = {
+    "goland past flutter (1.3 U_F)": ("goland.yaml", None),
+    "sweep 85, V = 100, omega_bar 20": ("paper_section.yaml",
+                                        CASES["sweep 85, V = 100, omega_bar 20"]),
+    "sweep -85, mass_ratio 1e4": ("paper_section.yaml", {"sweep_deg": -85.0, "mass_ratio": 1e4}),
+    "mass_ratio 0.5": ("paper_section.yaml", CASES["mass_ratio 0.5"]),
+}  # fmt: skip
+
+
+def finite_fields(msg, path="") -> list[str]:
+    """Paths of the non-finite floats in a decoded message (any nesting)."""
+    bad = []
+    if isinstance(msg, float):
+        return [] if math.isfinite(msg) else [path]
+    if msg is None or isinstance(msg, int | str | bytes | bytearray):
+        return []
+    if isinstance(msg, np.ndarray):
+        return [] if np.isfinite(msg.astype(float)).all() else [path]
+    if isinstance(msg, list | tuple):
+        for i, v in enumerate(msg):
+            bad += finite_fields(v, f"{path}[{i}]")
+        return bad
+    slots = getattr(msg, "__slots__", None) or [k for k in vars(msg) if not k.startswith("_")]
+    for name in slots:
+        bad += finite_fields(getattr(msg, name), f"{path}.{name}")
+    return bad
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("case", list(NODE_CASES))
+def test_no_nan_on_any_topic_or_in_the_bag(case, ros, tmp_path, ros_env):
+    from mcap_ros2.reader import read_ros2_messages
+
+    config, over = NODE_CASES[case]
+    params = ["rate_factor:=4.0"]
+    if over is None:  # the Goland wing at 1.3 times its flutter speed
+        from aeroelastic_ros.model.config import load_wing
+
+        U_F = flutter(load_wing(str(CONFIG / config)), "statespace").U_F_m_s
+        params.append(f"simulator:speed_m_s:={1.3 * U_F!r}")
+    else:
+        params += [f"simulator:{k}:={v!r}" for k, v in over.items()]
+    bag = tmp_path / "run.mcap"
+    pr = Probe("numerics_probe")
+    pr.subscribe("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS)
+    rec = Proc("recorder", ros_args(None, f"output:={bag}", "topic_regex:='/wing/.*|/diagnostics'"),
+               ros_env, tmp_path)  # fmt: skip
+    sim = None
+    try:
+        wait_for(lambda: pr.statuses("recorder: bag") or rec.poll() is not None, 60, "recorder")
+        sim = Proc("simulator", ros_args(CONFIG / config, *params), ros_env, tmp_path)
+        wait_for(lambda: pr.statuses("simulator: integration") or sim.poll() is not None, 60,
+                 "simulator")  # fmt: skip
+        assert sim.poll() is None, sim.err[-2000:]
+        wait_for(lambda: "recording /wing/aero_load" in rec.err, 30, "the recorder subscribed")
+        pr.event(id="kick", kind="blast", amplitude=0.01, tau_p=15.0)
+
+        def stopped_or_long():
+            st = pr.statuses("simulator: integration")
+            v = {kv.key: kv.value for kv in st[-1].values} if st else {}
+            return v.get("state") == "stopped" or float(v.get("sim_time_s", 0)) > 4.0
+
+        wait_for(stopped_or_long, 60, "a stop or 4 s of sim time")
+        status = pr.statuses("simulator: integration")[-1]
+        time.sleep(1.0)  # the recorder writes what is in flight
+    finally:
+        pr.close()
+        codes = {p.name: p.stop() for p in (sim, rec) if p is not None}
+    assert codes == {"simulator": 0, "recorder": 0}, (codes, sim.err[-1500:], rec.err[-1500:])
+    vals = {kv.key: kv.value for kv in status.values}
+    if "past flutter" in case or "V = 100" in case:
+        assert vals["state"] == "stopped", vals  # grows to the limit
+    if vals["state"] == "stopped":
+        assert "amplitude limit" in status.message, status.message  # not a non-finite state
+    counts, bad = {}, []
+    with open(bag, "rb") as f:
+        for m in read_ros2_messages(f):
+            counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
+            bad += [f"{m.channel.topic}{p}" for p in finite_fields(m.ros_msg)]
+    assert counts.get("/wing/joint_states", 0) > 100 and "/wing/config" in counts, counts
+    assert not bad, bad[:10]
+    assert os.path.getsize(bag) > 0
