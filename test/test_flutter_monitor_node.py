@@ -24,6 +24,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from rclpy.experimental import EventsExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
@@ -126,6 +128,7 @@ def feeder(tmp_path_factory):
     env = dict(os.environ, ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
     log = open(tmp / "monitor.log", "w+")
     cmd = [EXE, "--ros-args", "-p", "phase_depth:=100000", "-p", "diagnostic_period_s:=0.25"]
+    cmd += ["-p", "use_sim_time:=true"]  # as launched; no /clock here: stamps come from the data
     proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
     f = Feeder()
     try:
@@ -261,3 +264,26 @@ def test_old_samples_after_a_config_are_dropped(feeder):
     assert int(last["dropped_old_samples"]) >= 50
     assert last["verdict"] == "quiet"
     assert all("nan" not in v for d in diags for v in d[2].values())
+
+
+def test_parameters_are_range_checked_and_a_change_resets(feeder):
+    f = feeder
+    client = AsyncParameterClient(f.node, "flutter_monitor")
+    assert client.wait_for_services(timeout_sec=10.0)
+
+    def setp(name, value):
+        fut = client.set_parameters([Parameter(name, value=value)])
+        wait_for(fut.done, 10.0, "set_parameters")
+        return fut.result().results[0]
+
+    resets = int(f.latest()[2]["resets"])
+    bad = setp("significance", -1.0)
+    assert not bad.successful
+    bad = setp("min_half_cycles", 2)
+    assert not bad.successful and "min_half_cycles" in bad.reason
+    assert not setp("phase_depth", 5).successful  # read-only (and out of range)
+    assert setp("significance", 5.0).successful
+    wait_for(lambda: int(f.latest()[2]["resets"]) == resets + 1, 10.0, "a reset on the change")
+    fut = client.get_parameters(["significance", "zeta_threshold"])
+    wait_for(fut.done, 10.0, "get_parameters")
+    assert [v.double_value for v in fut.result().values] == [5.0, 0.003]
