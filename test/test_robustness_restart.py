@@ -1,0 +1,88 @@
+"""The simulator restarted mid-run (stopped, started again) under a running flutter monitor,
+recorder and rerun bridge: each picks the new one up without being restarted, and the bag holds
+both runs.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from test_robustness_faults import sim_status, stamps_ns
+from test_robustness_support import CONFIG, Probe, Proc, node_missing, ros_args, wait_for
+
+from aeroelastic_ros.nodes import qos
+
+
+@pytest.fixture(scope="module", autouse=True)
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def env(tmp_path):
+    return dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+
+
+def test_restarted_simulator_is_picked_up_without_restarting_the_others(tmp_path, env):
+    from mcap_ros2.reader import read_ros2_messages
+
+    bag, rrd = tmp_path / "restart.mcap", tmp_path / "restart.rrd"
+    pr = Probe("restart_probe")
+    pr.subscribe("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS)
+    cfg = CONFIG / "paper_section.yaml"
+    others = {
+        "recorder": Proc("recorder", ros_args(None, f"output:={bag}"), env, tmp_path),
+        "rerun_bridge": Proc(
+            "rerun_bridge", ros_args(None, "mode:=save", f"rrd_path:={rrd}"), env, tmp_path
+        ),  # fmt: skip
+    }
+    if not node_missing("flutter_monitor"):
+        others["flutter_monitor"] = Proc("flutter_monitor", ros_args(cfg), env, tmp_path)
+
+    def bridge_received():
+        st = pr.statuses("rerun_bridge: logging")
+        vals = {kv.key: kv.value for kv in st[-1].values} if st else {}
+        return int(vals.get("received /wing/phase", 0))
+
+    def monitor_values():
+        st = pr.statuses("flutter_monitor: phase space")
+        return {kv.key: kv.value for kv in st[-1].values} if st else {}
+
+    sims = []
+    try:
+        for i in range(2):
+            sims.append(Proc("simulator", ros_args(cfg, "rate_factor:=2.0"), env, tmp_path, f"{i}"))
+            wait_for(lambda: sim_status(pr).get("state") == "running", 60, f"simulator #{i}")
+            b0 = bridge_received()
+            m0 = int(monitor_values().get("samples", 0)) if "flutter_monitor" in others else 0
+            wait_for(lambda b0=b0: bridge_received() > b0 + 500, 30, f"bridge fed by #{i}")
+            if "flutter_monitor" in others:
+                wait_for(lambda m0=m0: int(monitor_values().get("samples", 0)) > m0 + 500, 30,
+                         f"monitor fed by #{i}")  # fmt: skip
+            assert sims[-1].stop() == 0 and "Traceback" not in sims[-1].err
+            time.sleep(0.5)
+        assert all(p.poll() is None for p in others.values())  # never restarted
+    finally:
+        pr.close()
+        for s in sims:
+            s.kill()
+        codes = {n: p.stop() for n, p in others.items()}
+    assert codes == dict.fromkeys(others, 0), {n: others[n].err[-800:] for n in codes}
+    configs, js = 0, []
+    with open(bag, "rb") as f:
+        for m in read_ros2_messages(f, topics=["/wing/config", "/wing/joint_states"]):
+            if m.channel.topic == "/wing/config":
+                configs += 1
+            else:
+                js.append(m.ros_msg)
+    s = stamps_ns(js)
+    restarts = np.flatnonzero(np.diff(s) < 0)
+    assert configs >= 2 and len(restarts) == 1, (configs, restarts)  # both runs in one bag
+    assert len(s[: restarts[0] + 1]) > 500 and len(s[restarts[0] + 1 :]) > 500
