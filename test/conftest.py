@@ -10,6 +10,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 220))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices; children inherit it
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "config")
