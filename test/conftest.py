@@ -2,6 +2,7 @@
 
 import os
 import sys
+import zlib
 
 import pytest
 
@@ -14,6 +15,19 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices; children i
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "config")
+
+
+_BASE_DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _module_domain(request):
+    """Each test module on its own DDS domain (derived from the session's), so a late message or
+    a slow-to-die process of one module never reaches the next."""
+    offset = zlib.crc32(request.module.__name__.encode()) % 219
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (_BASE_DOMAIN - 1 + offset) % 220)
+    yield
+    os.environ["ROS_DOMAIN_ID"] = str(_BASE_DOMAIN)
 
 
 @pytest.fixture(scope="session")
