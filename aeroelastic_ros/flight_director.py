@@ -91,7 +91,7 @@ class Director:
                 if st.name.startswith("flutter_monitor"):
                     stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
                     self.monitor = (level, values, stamp)
-                    self.judged.append((level, values.get("verdict", "")))
+                    self.judged.append((level, values.get("verdict", ""), values))
                 elif st.name.startswith("simulator"):
                     self.sim_status = (level, values)
 
@@ -178,6 +178,7 @@ class Director:
             if verdicts:
                 st.verdict = verdicts[-1][1]
                 st.level = max(j[0] for j in verdicts)
+                st.judged_values = verdicts[-1][2]
             elif mon is not None:
                 st.verdict = mon[1].get("verdict", st.verdict)
             if est:

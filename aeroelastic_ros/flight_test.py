@@ -28,6 +28,20 @@ class StepResult:
     level: int = 0
     stopped: bool = False
     predicted: tuple | None = None
+    judged_values: dict = field(default_factory=dict)  # the monitor's status at its verdict
+
+    def zeta(self) -> float | None:
+        """The monitor's damping ratio at its verdict, else its last per-cycle estimate."""
+        try:
+            return float(self.judged_values["damping_ratio"])
+        except (KeyError, ValueError):
+            return self.damping[-1] if self.damping else None
+
+    def omega(self) -> float | None:
+        try:
+            return float(self.judged_values["frequency_rad_s"])
+        except (KeyError, ValueError):
+            return self.frequency[-1] if self.frequency else None
 
 
 def _parse(argv):
@@ -121,7 +135,7 @@ def _fly(args, wing, fractions, U_F, launch):
             director.fire_blast(args.amplitude, args.tau_p)
             director.watch(st, args.step_s, stop_on_error=f > 1.0)
             steps.append(st)
-            print(f"[flight-test]   → {st.verdict}, ζ ≈ {_fmt(st.damping)}"
+            print(f"[flight-test]   → {st.verdict}, ζ ≈ {_fmt(st.zeta())}"
                   f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
             if st.stopped or st.level >= 2:
                 break
@@ -130,8 +144,8 @@ def _fly(args, wing, fractions, U_F, launch):
     return steps
 
 
-def _fmt(xs):
-    return f"{xs[-1]:+.4f}" if xs else "  —  "
+def _fmt(x, spec="+.4f"):
+    return format(x, spec) if x is not None else "—"
 
 
 def least_damped(wing, V: float) -> tuple[float, float]:
@@ -152,8 +166,8 @@ def _summary(steps, U_F, unit, res, wing) -> None:
           f"{'ω monitor':>10}  {'ω eigen':>8}  verdict")  # fmt: skip
     for i, st in enumerate(steps):
         z_e, w_e = least_damped(wing, st.fraction * res.V_F)
-        w_m = f"{st.frequency[-1]:.2f}" if st.frequency else "—"
-        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(st.damping):>10}  "
+        w_m = _fmt(st.omega(), ".2f")
+        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(st.zeta()):>10}  "
               f"{z_e:>+8.4f}  {w_m:>10}  {w_e:>8.2f}  "
               f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
     print("(ζ: damping ratio, negative = growing; ω in rad/s; eigen = the least-damped root of A)")
