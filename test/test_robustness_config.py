@@ -48,22 +48,27 @@ CONFIG_KINDS = ["broken", "unknown wing key", "missing wing key", "unknown node 
 WING_NODES = ("simulator",)  # the nodes that read the wing parameters of '/**'
 CONFIG_KNOWN = {
     ("simulator", "unknown node key"): "refused, but without the file:line (rerun_bridge's "
-    "file_line() does it), simulator.py:120",
-    ("pulse_injector", "unknown node key"): "unknown keys in the node's section are ignored "
-    "(rclpy drops undeclared overrides); pulse_injector.py:208 should refuse them",
-    ("recorder", "unknown node key"): "idem, recorder.py:73",
-    ("flutter_monitor", "unknown node key"): "idem, flutter_monitor.py:199",
+    "file_line() does it), simulator.py:196",
+    ("pulse_injector", "unknown node key"): "unknown keys of the node's own section are ignored "
+    "(rclpy drops undeclared overrides); pulse_injector.py:206 should refuse them",
+    ("recorder", "unknown node key"): "unknown keys of the node's own section are ignored "
+    "(rclpy drops undeclared overrides); recorder.py:72 should refuse them",
+    ("flutter_monitor", "unknown node key"): "unknown keys of the node's own section are ignored "
+    "(rclpy drops undeclared overrides); flutter_monitor.py:181 should refuse them",
     ("simulator", "unknown wing key"): "reports 'missing parameter' for the misspelt key's "
-    "neighbour instead of the unknown key (ros_params.declare_wing filters unknown keys, "
-    "ros_params.py:89)",
+    "neighbour instead of the unknown key, no line (ros_params.declare_wing drops keys not in "
+    "SPECS, ros_params.py:96)",
     ("simulator", "broken"): "rclpy.init outside the try: RCLError traceback, exit 1 "
-    "(simulator.py:528)",
-    ("launcher", "broken"): "aeroelastic-ros run does not read the file before starting the "
-    "nodes (launcher.py main): nodes start, fail, exit 1",
-    ("launcher", "unknown wing key"): "idem",
-    ("launcher", "missing wing key"): "idem",
-    ("launcher", "unknown node key"): "idem",
+    "(simulator.py:590)",
 }
+_LAUNCH = ("aeroelastic-ros run does not read the file before starting the nodes (launcher.py "
+           "main): the nodes start, the simulator fails, exit 1")  # fmt: skip
+CONFIG_KNOWN.update(
+    {
+        ("launcher", k): _LAUNCH
+        for k in ("broken", "unknown wing key", "missing wing key", "unknown node key")
+    }
+)
 
 
 def _config_cases():
