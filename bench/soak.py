@@ -116,8 +116,9 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
     bag, rrd = workdir / "soak.mcap", workdir / "soak.rrd"
     extra = {
         "simulator": [],
-        "pulse_injector": ["use_sim_time:=true", "period_s:=5.0", "periodic_amplitude:=0.2",
-                           "schedule_kind:=['blast']", "schedule_t_start:=[1e8]"],
+        # node-specific: the file's pulse_injector section beats a plain -p
+        "pulse_injector": ["use_sim_time:=true", "pulse_injector:period_s:=5.0",
+                           "pulse_injector:periodic_amplitude:=0.2"],
         "flutter_monitor": ["use_sim_time:=true"],
         "recorder": [f"output:={bag}"],
         "rerun_bridge": ["mode:=save", f"rrd_path:={rrd}"],
