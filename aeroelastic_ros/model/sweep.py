@@ -369,6 +369,117 @@ class DecayWindow:
         return t, xi, None
 
 
+PULSE_LENGTH = {"blast": 1.0, "sonic_boom": 2.0, "gust_1cos": 1.0}  # in τ_p (Eq. 30: r)
+SPEED_KEYS = ("speed", "speed_m_s")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """What the sweep needs of one ``/wing/config`` document."""
+
+    speed: float  # U∞ (m/s) for a dimensional wing, V for a section: predictions come back so
+    unit: str  # "m/s" or "V"
+    tau_per_s: float  # U/b, 1/s: converts pulse lengths τ_p to seconds
+    key: str  # every parameter but the speed: when it changes, a new sweep starts
+
+
+def sweep_config(doc) -> SweepConfig | None:
+    """The sweep's view of a config document, or None if it lacks the derived values."""
+    import json
+
+    if not isinstance(doc, dict):
+        return None
+    params, derived = doc.get("params"), doc.get("derived")
+    if not isinstance(params, dict) or not isinstance(derived, dict):
+        return None
+
+    def num(name):
+        v = derived.get(name)
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+        return float(v) if ok else None
+
+    dim = "speed_m_s" in params
+    speed = num("U_inf_m_s") if dim else num("V")
+    U, b = num("U_m_s"), num("b_m")
+    if speed is None or U is None or b is None:
+        return None
+    rest = {k: v for k, v in params.items() if k not in SPEED_KEYS}
+    return SweepConfig(speed, "m/s" if dim else "V", U / b, json.dumps(rest, sort_keys=True))
+
+
+class SweepTracker:
+    """Stream bookkeeping of the sweep (ROS-free; the monitor node feeds it).
+
+    Pulses are learnt from the events (kind, τ_p by id) and their acceptance (t_start); the free
+    decay starts when the pulse ends and lasts ``decay_s``; a configuration change closes the open
+    window (kept if it already holds ``min_decay_s``). Methods return a finished
+    :class:`DecayWindow` when there is one to identify.
+    """
+
+    def __init__(self, decay_s: float = 1.5, min_decay_s: float = 0.5, max_events: int = 256):
+        if not (0 < min_decay_s <= decay_s < math.inf):
+            raise ValueError("SweepTracker: need 0 < min_decay_s <= decay_s < inf")
+        self.decay_s, self.min_decay_s, self.max_events = decay_s, min_decay_s, max_events
+        self.config: SweepConfig | None = None
+        self.window: DecayWindow | None = None
+        self.pulses: dict[str, tuple[str, float]] = {}
+        self.counts = {"windows": 0, "short_windows": 0, "pulses_unknown": 0, "new_sweeps": 0}
+
+    def _close(self) -> DecayWindow | None:
+        w, self.window = self.window, None
+        if w is None:
+            return None
+        t, _, _ = w.arrays()
+        if t.size >= 64 and t[-1] - t[0] >= self.min_decay_s:
+            self.counts["windows"] += 1
+            return w
+        self.counts["short_windows"] += 1
+        return None
+
+    def on_config(self, doc) -> tuple[DecayWindow | None, bool]:
+        """(the window this change closed, whether a new sweep starts: forget the old points)."""
+        done = self._close()
+        cfg = sweep_config(doc)
+        new = cfg is None or self.config is None or cfg.key != self.config.key
+        if new:
+            self.counts["new_sweeps"] += 1
+        self.config = cfg
+        return done, new
+
+    def on_event(self, kind: str, event_id: str, tau_p: float | None) -> None:
+        if kind in PULSE_LENGTH and tau_p is not None:
+            if len(self.pulses) >= self.max_events:
+                self.pulses.pop(next(iter(self.pulses)))
+            self.pulses[event_id] = (kind, float(tau_p))
+
+    def on_feedback(self, event_id, accepted, t_start) -> DecayWindow | None:
+        """An accepted pulse opens a window at its end (closing the one open before)."""
+        if not accepted or self.config is None or not isinstance(t_start, int | float):
+            return None
+        if event_id not in self.pulses:
+            self.counts["pulses_unknown"] += 1
+            return None
+        kind, tau_p = self.pulses[event_id]
+        done = self._close()
+        end = float(t_start) + PULSE_LENGTH[kind] * tau_p / self.config.tau_per_s
+        self.window = DecayWindow(self.config.speed, end, self.decay_s)
+        return done
+
+    @property
+    def collecting(self) -> bool:
+        return self.window is not None
+
+    def on_xi(self, t_ns: int, xi: float) -> DecayWindow | None:
+        if self.window is None:
+            return None
+        self.window.add_xi(t_ns, xi)
+        return self._close() if self.window.complete else None
+
+    def on_alpha(self, t_ns: int, alpha: float) -> None:
+        if self.window is not None:
+            self.window.add_alpha(t_ns, alpha)
+
+
 def blast_decay(wing, *, duration_s: float = 1.5, dt: float = 1e-3, amplitude: float = 0.02,
                 tau_p: float = 5.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """(t s, ξ, α) of the free decay after a triangular blast (Eq. 30, r = 1) at the wing's speed,
@@ -440,7 +551,11 @@ def main(argv=None) -> int:
 
 
 __all__ = [
+    "PULSE_LENGTH",
     "DecayWindow",
+    "SweepConfig",
+    "SweepTracker",
+    "sweep_config",
     "ModeEstimate",
     "SpeedPoint",
     "SweepPrediction",

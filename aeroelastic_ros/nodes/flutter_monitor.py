@@ -18,6 +18,17 @@ The phase subscription is **reliable** with a deep queue (``phase_depth``, defau
 1 kHz), not best effort: the cycle fits need contiguous samples, a dropped run of samples would
 bias a window, and the monitor costs a few µs per sample so it does not hold the publisher back.
 Non-finite samples are ignored and counted (``rejected_samples``).
+
+Flutter speed from the response (issue 7): the node also follows ``/wing/events`` and
+``/wing/event_feedback``; after each accepted pulse (blast, sonic boom, 1-cosine gust) it gathers
+the free decay from the end of the pulse for ``decay_window_s`` (ξ from ``/wing/phase``, α from
+``/wing/joint_states``), identifies both modes on a worker thread and feeds a
+:class:`~aeroelastic_ros.model.sweep.SweepPredictor` with the speed from ``/wing/config``
+(U∞ in m/s for a dimensional wing, V for a section). From the third speed on it publishes
+``/wing/flutter_prediction`` (latched): x = predicted flutter speed (ZW margin, or the damping
+extrapolation if ZW finds no zero), y, z = its 95 % bounds, only when all three are finite; the
+diagnostics carry ``predicted_V_F``, ``interval``, ``flutter_margin``, ``method``. A change of any
+parameter but the speed starts a new sweep.
 """
 
 from __future__ import annotations
@@ -30,12 +41,14 @@ from dataclasses import fields, replace
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only contend
 
+from .. import events  # noqa: E402
 from ..model.phase_space import (  # noqa: E402
     LIMIT_CYCLE,
     UNSTABLE,
     MonitorParams,
     PhaseSpaceMonitor,
 )
+from ..model.sweep import SweepPredictor, SweepTracker  # noqa: E402
 
 NODE_NAME = "flutter_monitor"
 STATUS_NAME = "flutter_monitor: phase space"
@@ -76,8 +89,11 @@ NODE_PARAMS = {  # name -> (default, description, low, high, read_only)
         60.0,
     ),
     "phase_depth": (1000, "queue depth of the reliable /wing/phase subscription", 10, 1_000_000),
+    "decay_window_s": (1.5, "free decay identified after each pulse (s, sim time)", 0.2, 60.0),
+    "min_decay_s": (0.5, "a decay cut short by a new config is used if this long (s)", 0.1, 60.0),
+    "sweep_bootstrap": (200, "bootstrap replicates of each identification (0: none)", 0, 2000),
 }
-READ_ONLY = ("phase_depth",)
+READ_ONLY = ("phase_depth", "decay_window_s", "min_decay_s", "sweep_bootstrap")
 
 
 def monitor_params(values: dict) -> MonitorParams:
@@ -116,6 +132,23 @@ def status_values(state: dict, extra: dict) -> list[tuple[str, str]]:
     return out
 
 
+def prediction_values(pred, points: int) -> dict:
+    """The sweep's diagnostic values (strings, 'n/a' where unknown)."""
+    if pred is None:
+        keys = ("predicted_V_F", "interval", "flutter_margin", "method", "predicted_V_F_damping")
+        return {**dict.fromkeys(keys, "n/a"), "sweep_points": str(points)}
+    best = pred.best
+    upper = "inf" if best.upper == math.inf else _num(best.upper)
+    return {
+        "predicted_V_F": _num(best.V_F),
+        "interval": f"[{_num(best.lower)}, {upper}]",
+        "flutter_margin": _num(pred.margin),
+        "method": best.method if best.ok else "n/a",
+        "predicted_V_F_damping": _num(pred.damping.V_F),
+        "sweep_points": str(points),
+    }
+
+
 def status_message(state: dict) -> str:
     z, se, w = state["damping_ratio"], state["damping_ratio_se"], state["frequency_rad_s"]
     msg = state["verdict"]
@@ -147,6 +180,8 @@ def parse_config(text: str) -> tuple[object, float | None]:
 
 def _make_node_class():
     """Build the rclpy node class (rclpy imported only when the node runs)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PointStamped, Vector3Stamped
     from rcl_interfaces.msg import (
@@ -157,6 +192,8 @@ def _make_node_class():
     )
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
     from std_msgs.msg import String
 
     from . import qos
@@ -202,6 +239,27 @@ def _make_node_class():
             )
             self.create_subscription(PointStamped, "/wing/phase", self._on_phase, phase_qos)
             self.create_subscription(String, "/wing/config", self._on_config, qos.LATCHED)
+            # the sweep: pulses, their acceptance, α (raw: decoded only while a decay is gathered)
+            self.tracker = SweepTracker(
+                float(self.get_parameter("decay_window_s").value),
+                min(
+                    float(self.get_parameter("min_decay_s").value),
+                    float(self.get_parameter("decay_window_s").value),
+                ),
+            )
+            self.predictor = SweepPredictor(n_boot=int(self.get_parameter("sweep_bootstrap").value))
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sweep")
+            self._prediction = None
+            self._sweep_points = 0
+            self._counts.update(identified_steps=0, failed_steps=0, bad_events=0)
+            self._pub_pred = self.create_publisher(
+                Vector3Stamped, "/wing/flutter_prediction", qos.LATCHED
+            )
+            self.create_subscription(String, "/wing/events", self._on_event, qos.EVENTS)
+            self.create_subscription(String, "/wing/event_feedback", self._on_feedback, qos.EVENTS)
+            self.create_subscription(
+                JointState, "/wing/joint_states", self._on_joint, phase_qos, raw=True
+            )
             self._steady = Clock(clock_type=ClockType.STEADY_TIME)
             self._timer = self.create_timer(
                 float(self.get_parameter("diagnostic_period_s").value),
@@ -268,6 +326,11 @@ def _make_node_class():
                 return
             if key == self._config_key:
                 return
+            done, new_sweep = self.tracker.on_config(json.loads(msg.data))
+            if done is not None:
+                self._submit(done)
+            if new_sweep:
+                self._pool.submit(self._new_sweep)
             self._config_key, self._t_config = key, key[1]
             self._period_guess = period
             before = self.mon.verdict
@@ -291,8 +354,90 @@ def _make_node_class():
             for e in estimates:
                 if e.section == "max" and all(map(math.isfinite, (e.zeta, e.omega_rad_s))):
                     self._publish_estimate(e)
+            if self.tracker.collecting and math.isfinite(p.x):
+                st = msg.header.stamp
+                done = self.tracker.on_xi(st.sec * 1_000_000_000 + st.nanosec, p.x)
+                if done is not None:
+                    self._submit(done)
             if self.mon.verdict != before:
                 self.publish_diagnostics()
+
+        def _on_joint(self, raw) -> None:
+            if not self.tracker.collecting:
+                return
+            msg = deserialize_message(raw, JointState)
+            names = list(msg.name)
+            i = names.index("pitch") if "pitch" in names else 1
+            if len(msg.position) > i:
+                st = msg.header.stamp
+                self.tracker.on_alpha(st.sec * 1_000_000_000 + st.nanosec, msg.position[i])
+
+        def _on_event(self, msg) -> None:
+            try:
+                ev = events.parse_event(msg.data)
+            except events.EventError:
+                self._counts["bad_events"] += 1  # the simulator tells the sender why
+                return
+            self.tracker.on_event(ev.kind, ev.id, ev.tau_p)
+
+        def _on_feedback(self, msg) -> None:
+            try:
+                d = json.loads(msg.data)
+            except ValueError:
+                return
+            if not isinstance(d, dict) or d.get("schema") != events.FEEDBACK_SCHEMA:
+                return
+            done = self.tracker.on_feedback(
+                d.get("id"), d.get("accepted") is True, d.get("t_start")
+            )
+            if done is not None:
+                self._submit(done)
+
+        # the sweep (worker thread: identification takes ~1 s with the bootstrap) ----------
+        def _submit(self, window) -> None:
+            self._pool.submit(self._identify, window)
+
+        def _new_sweep(self) -> None:
+            self.predictor.reset()
+            self._prediction, self._sweep_points = None, 0
+
+        def _identify(self, window) -> None:
+            try:
+                t, xi, alpha = window.arrays()
+                point = self.predictor.identify(window.speed, t, xi, alpha)
+                self.predictor.add_point(point)
+                pred = self.predictor.predict()
+            except Exception as e:  # a bad decay costs this step, never the node
+                self._counts["failed_steps"] += 1
+                self.get_logger().warning(f"sweep: step at {window.speed:.6g} not used: {e}")
+                return
+            self._counts["identified_steps"] += 1
+            self._prediction, self._sweep_points = pred, len(self.predictor.points)
+            m = point.modes
+            text = (
+                f"sweep: speed {window.speed:.6g}: zeta = {m[0].zeta:.4f}, {m[1].zeta:.4f} "
+                f"at {m[0].omega:.4g}, {m[1].omega:.4g} rad/s"
+            )
+            if pred is not None:
+                b = pred.best
+                text += f"; {b.method} flutter speed {b.V_F:.6g} [{b.lower:.6g}, {b.upper:.6g}]"
+                self._publish_prediction(b, float(t[-1]))
+            self.get_logger().info(text)  # the diagnostics carry it from the next period on
+
+        def _publish_prediction(self, best, t: float) -> None:
+            vals = (best.V_F, best.lower, best.upper)
+            if not all(math.isfinite(v) for v in vals):
+                return  # no NaN or inf on a topic: the diagnostics say why
+            m = Vector3Stamped()
+            sec = math.floor(t)
+            m.header.stamp.sec, m.header.stamp.nanosec = int(sec), int((t - sec) * 1e9)
+            m.header.frame_id = "flutter_prediction"
+            m.vector.x, m.vector.y, m.vector.z = (float(v) for v in vals)
+            self._pub_pred.publish(m)
+
+        def destroy_node(self):
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            return super().destroy_node()
 
         # outputs ---------------------------------------------------------------------------
         def _publish_estimate(self, e) -> None:
@@ -308,6 +453,7 @@ def _make_node_class():
             st.level = levels[level_of(state["verdict"])]
             st.message = status_message(state)
             extra = dict(self._counts, rejected_samples=self.mon.rejected)
+            extra.update(prediction_values(self._prediction, self._sweep_points))
             st.values = [KeyValue(key=k, value=v) for k, v in status_values(state, extra)]
             arr = DiagnosticArray(status=[st])
             t = state["t_last"]
