@@ -10,6 +10,7 @@ import os
 import re
 import signal
 import sys
+import threading
 import time
 
 import rclpy
@@ -19,6 +20,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from aeroelastic_ros.bag import definitions
 from aeroelastic_ros.bag.qos import subscription_qos
@@ -249,6 +251,11 @@ class Recorder(Node):
         return finished
 
 
+def _complete(future: Future, value) -> None:
+    if not future.done():
+        future.set_result(value)
+
+
 def main(args=None) -> int:
     """Console entry point ``recorder``.
 
@@ -256,9 +263,13 @@ def main(args=None) -> int:
     then ends at its last complete chunk), 2 on a configuration error (nothing subscribed).
     """
     stop = []
+    stopped = Future()  # completes on the first signal: ends the C++ spin below at once
 
     def request_stop(signum, frame):
         stop.append(signum)
+        # Not completed inside the handler, which may have interrupted this thread while it
+        # holds the future's lock (the spin adds and removes a done-callback every 0.1 s).
+        threading.Thread(target=_complete, args=(stopped, signum), daemon=True).start()
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
@@ -280,8 +291,8 @@ def main(args=None) -> int:
         node.start()
         finished = False
         try:
-            while not stop:
-                executor.spin_once(timeout_sec=0.1)
+            while not stop:  # in C++ 0.1 s at a time, not one Python call per message
+                executor.spin_until_future_complete(stopped, timeout_sec=0.1)
             node.drain(executor)
         finally:
             finished = node.close()
