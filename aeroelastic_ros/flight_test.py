@@ -10,6 +10,7 @@ flags growth or the simulator's amplitude limit stops it. Leaves ``bags/<run>.mc
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from dataclasses import dataclass, field
@@ -171,6 +172,17 @@ def _summary(steps, U_F, unit, res, wing) -> None:
               f"{z_e:>+8.4f}  {w_m:>10}  {w_e:>8.2f}  "
               f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
     print("(ζ: damping ratio, negative = growing; ω in rad/s; eigen = the least-damped root of A)")
+    below = [st.predicted for st in steps if st.fraction < 1.0 and st.predicted is not None]
+    if below and all(map(math.isfinite, below[-1])):
+        p, lo, hi = below[-1]
+        off = 100 * (p / U_F - 1)
+        print(f"predicted flutter speed from the subcritical steps (monitor): {p:.2f} {unit} "
+              f"[{lo:.2f}, {hi:.2f}], {off:+.2f} % from the computed one")  # fmt: skip
+    else:
+        print(
+            "predicted flutter speed from the subcritical steps: none published (fewer than 3 "
+            "identified steps)"
+        )
     print(f"computed flutter speed (state space): {U_F:.2f} {unit}, k_F = {res.k_F:.3f}")
     print()
     sys.stdout.flush()
