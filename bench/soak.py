@@ -2,7 +2,7 @@
 
     python -m bench.soak --minutes 10 [--out bench/results/soak.json]
 
-Runs simulator (config/default.yaml, dt 1 ms, rate 1, a blast every 5 s from the injector),
+Runs simulator (config/default.yaml, dt 1 ms, rate 1, a 0.02 blast every 5 s from the injector),
 pulse_injector, flutter_monitor, recorder and rerun_bridge (save mode) as their installed
 executables on loopback, in a private ROS domain (``--domain``, default 214). Measures:
 
@@ -118,7 +118,7 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
         "simulator": [],
         # node-specific: the file's pulse_injector section beats a plain -p
         "pulse_injector": ["use_sim_time:=true", "pulse_injector:period_s:=5.0",
-                           "pulse_injector:periodic_amplitude:=0.2"],
+                           "pulse_injector:periodic_amplitude:=0.02"],
         "flutter_monitor": ["use_sim_time:=true"],
         "recorder": [f"output:={bag}"],
         "rerun_bridge": ["mode:=save", f"rrd_path:={rrd}"],
@@ -190,7 +190,7 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
         "probe_phase": gaps(np.array(probe.stamps, dtype=np.int64), dt_ns),
         "simulator": {
             k: sim_status.get(k)
-            for k in ("samples", "late_ticks_caught_up", "resyncs", "events_applied")
+            for k in ("samples", "late_ticks_caught_up", "resyncs", "events_applied", "state")
         },  # fmt: skip
         "memory": memory,
         "bag_bytes": bag.stat().st_size,

@@ -32,6 +32,15 @@ def config_file(kind: str, node: str, tmp: Path) -> tuple[Path, str | None, tupl
         i = next(i for i, ln in enumerate(lines) if ln.strip().startswith("chord_m:"))
         del lines[i]
         key, line = "chord_m", None
+    elif kind == "bad value":
+        key, value = BAD_VALUE[node]
+        section = "/**" if key in ("speed_m_s",) else node
+        i = lines.index(f"{section}:")
+        if lines[i + 1].endswith("{}"):
+            lines[i + 1] = "  ros__parameters:"
+        lines = [ln for ln in lines if not (ln.strip().startswith(f"{key}:"))]
+        lines.insert(i + 2, f"    {key}: {value}")
+        line = None  # the value's reason names the key; rclpy gives no line
     else:  # unknown key in the node's own section
         section = node if node != "launcher" else "simulator"
         i = lines.index(f"{section}:")
@@ -39,12 +48,22 @@ def config_file(kind: str, node: str, tmp: Path) -> tuple[Path, str | None, tupl
             lines[i + 1] = "  ros__parameters:"
         lines.insert(i + 2, "    colour: 5")
         key, line = "colour", (i + 3,)
+    if kind == "bad value":
+        key = BAD_VALUE[node][0]
     path = tmp / f"{kind.replace(' ', '_')}_{node}.yaml"
     path.write_text("\n".join(lines) + "\n")
     return path, key, line
 
 
-CONFIG_KINDS = ["broken", "unknown wing key", "missing wing key", "unknown node key"]
+CONFIG_KINDS = ["broken", "unknown wing key", "missing wing key", "unknown node key", "bad value"]
+BAD_VALUE = {  # node -> (key, value written in the file)
+    "simulator": ("speed_m_s", ".inf"),
+    "pulse_injector": ("period_s", "-1.0"),
+    "flutter_monitor": ("zeta_threshold", ".nan"),
+    "recorder": ("chunk_size", "0"),
+    "rerun_bridge": ("flush_period_s", "100.0"),
+    "launcher": ("speed_m_s", ".inf"),
+}
 WING_NODES = ("simulator",)  # the nodes that read the wing parameters of '/**'
 CONFIG_KNOWN = {
     ("simulator", "unknown node key"): "refused, but without the file:line (rerun_bridge's "
