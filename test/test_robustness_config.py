@@ -82,12 +82,8 @@ CONFIG_KNOWN = {
 }
 _LAUNCH = ("aeroelastic-ros run does not read the file before starting the nodes (launcher.py "
            "main): the nodes start, the simulator fails, exit 1")  # fmt: skip
-CONFIG_KNOWN.update(
-    {
-        ("launcher", k): _LAUNCH
-        for k in ("broken", "unknown wing key", "missing wing key", "unknown node key")
-    }
-)
+LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # one defect: a few suffice
+CONFIG_KNOWN.update({("launcher", k): _LAUNCH for k in LAUNCHER_KINDS})
 
 
 def _config_cases():
@@ -95,6 +91,8 @@ def _config_cases():
     for node in (*NODES, "launcher"):
         for kind in CONFIG_KINDS:
             if kind.endswith("wing key") and node not in (*WING_NODES, "launcher"):
+                continue
+            if node == "launcher" and kind not in LAUNCHER_KINDS:
                 continue
             why = node_missing(node) if node != "launcher" else None
             marks = [pytest.mark.skip(reason=why)] if why else []
@@ -118,7 +116,7 @@ def _command(node: str, path: Path, tmp: Path) -> list[str]:
 _RUNS: dict = {}
 
 
-def run_all(tmp: Path, env: dict, timeout: float = 15.0) -> dict:
+def run_all(tmp: Path, env: dict, timeout: float = 12.0) -> dict:
     """Run every config case, four at a time; {(node, kind): (rc, out, err, key, line, dir)}.
     A process still running after ``timeout`` s accepted its file: SIGINT (the launcher stops
     its children), then SIGKILL; its rc is 'running'."""
