@@ -154,6 +154,11 @@ def test_bad_input_is_refused_in_one_line_and_changes_nothing(sweep):
         ((speed, t[:10], xi[:10]), "at least 64"),
         ((speed, t, xi, al[:-3]), "alpha"),
         ((speed, t, np.zeros_like(xi)), "two modes not identified"),
+        ((speed, t[::-1], xi), "strictly increasing"),
+        (
+            (speed, np.delete(t, np.arange(100, 130)), np.delete(xi, np.arange(100, 130))),
+            "samples missing",
+        ),
     ]
     for args, match in cases:
         with pytest.raises(ValueError, match=match) as e:
@@ -240,7 +245,9 @@ def test_tracker_opens_a_window_at_the_end_of_each_accepted_pulse():
     tr.on_feedback("b2", True, 4.0)
     done, new = tr.on_config(config_doc(1.3, sweep=30.0))  # too short, and a new wing
     assert done is None and new and tr.counts["short_windows"] == 1
-    assert tr.on_feedback("zz", True, 5.0) is None
-    assert tr.counts["pulses_unknown"] == 2  # g1 (no end) and zz (never seen)
+    assert tr.on_feedback("zz", True, 5.0) is None and not tr.collecting
+    assert tr.counts["pulses_unknown"] == 2  # g1 (no end) and zz (not seen yet)
+    assert tr.on_event("blast", "zz", 5.0) is None  # its event after its acceptance
+    assert tr.collecting and tr.window.t_from == pytest.approx(5.0 + 5.0 / 80.0)
     with pytest.raises(ValueError, match="min_decay_s"):
         SweepTracker(decay_s=0.5, min_decay_s=1.0)

@@ -138,6 +138,7 @@ class SweepPredictor:
         min_speeds: int = 3,
         V_max_factor: float = 3.0,
         max_samples: int = 240,
+        max_missing: float = 0.01,
         seed: int = 0,
     ):
         if not (isinstance(n_boot, int) and 0 <= n_boot <= 10_000):
@@ -154,6 +155,7 @@ class SweepPredictor:
             )
         self.n_boot, self.n_draws, self.min_speeds = n_boot, n_draws, min_speeds
         self.V_max_factor, self.max_samples, self.seed = float(V_max_factor), max_samples, seed
+        self.max_missing = float(max_missing)  # fraction of lost samples a decay may have
         self.points: list[SpeedPoint] = []
 
     def reset(self) -> None:
@@ -176,12 +178,28 @@ class SweepPredictor:
                 raise ValueError(f"SweepPredictor.add: t has {t.size} samples but {name} {x.size}")
         if t.size < 64:
             raise ValueError(f"SweepPredictor.add: need at least 64 samples, got {t.size}")
+        d = np.diff(t)
+        if not np.all(d > 0):
+            raise ValueError("SweepPredictor.add: t must be strictly increasing")
+        step = float(np.median(d))
+        missing = float(np.sum(np.round(d / step) - 1.0)) / (t.size + 1.0)
+        if missing > self.max_missing:
+            raise ValueError(
+                f"SweepPredictor.add: {100 * missing:.1f} % of the samples missing "
+                f"(allowed {100 * self.max_missing:g} %): repeat the test point"
+            )
         found: list[list] = [[], []]
         notes = []
         for k, (name, x) in enumerate(chans.items()):
             try:
-                r = matrix_pencil(t, x, n_modes=2, n_boot=self.n_boot, max_samples=self.max_samples,
-                                  seed=self.seed + k)  # fmt: skip
+                r = matrix_pencil(
+                    t,
+                    x,
+                    n_modes=2,
+                    n_boot=self.n_boot,
+                    max_samples=self.max_samples,
+                    seed=self.seed + k,
+                )
             except ValueError as e:
                 notes.append(f"{name}: {e}")
                 continue
@@ -288,8 +306,9 @@ class SweepPredictor:
             w = [draw(tab[f"omega_{i}"], tab[f"omega_se_{i}"]) for i in (1, 2)]
             b = [z[i] * w[i] / np.sqrt(np.maximum(1.0 - z[i] ** 2, 1e-12)) for i in range(2)]
             try:
-                p = zw_prediction(V, b[0], w[0], b[1], w[1], V_max_factor=self.V_max_factor,
-                                  n_boot=0)  # fmt: skip
+                p = zw_prediction(
+                    V, b[0], w[0], b[1], w[1], V_max_factor=self.V_max_factor, n_boot=0
+                )
                 if p.ok:
                     zw_out[k] = p.V_F
                 p = damping_extrapolation(V, z[fm], V_max_factor=self.V_max_factor, n_boot=0)
@@ -407,10 +426,19 @@ def sweep_config(doc) -> SweepConfig | None:
     return SweepConfig(speed, "m/s" if dim else "V", U / b, json.dumps(rest, sort_keys=True))
 
 
+def _remember(store: dict, key, value, limit: int) -> None:
+    """store[key] = value, forgetting the oldest entry beyond ``limit``."""
+    store.pop(key, None)
+    if len(store) >= limit:
+        store.pop(next(iter(store)))
+    store[key] = value
+
+
 class SweepTracker:
     """Stream bookkeeping of the sweep (ROS-free; the monitor node feeds it).
 
-    Pulses are learnt from the events (kind, τ_p by id) and their acceptance (t_start); the free
+    Pulses are learnt from the events (kind, τ_p by id) and their acceptance (t_start), which may
+    arrive in either order (two topics); the free
     decay starts when the pulse ends and lasts ``decay_s``; a configuration change closes the open
     window (kept if it already holds ``min_decay_s``). Methods return a finished
     :class:`DecayWindow` when there is one to identify.
@@ -422,7 +450,8 @@ class SweepTracker:
         self.decay_s, self.min_decay_s, self.max_events = decay_s, min_decay_s, max_events
         self.config: SweepConfig | None = None
         self.window: DecayWindow | None = None
-        self.pulses: dict[str, tuple[str, float]] = {}
+        self.pulses: dict[str, tuple[str, float]] = {}  # id -> (kind, τ_p)
+        self.accepted: dict[str, float] = {}  # id -> t_start, acceptances ahead of their event
         self.counts = {"windows": 0, "short_windows": 0, "pulses_unknown": 0, "new_sweeps": 0}
 
     def _close(self) -> DecayWindow | None:
@@ -446,22 +475,31 @@ class SweepTracker:
         self.config = cfg
         return done, new
 
-    def on_event(self, kind: str, event_id: str, tau_p: float | None) -> None:
-        if kind in PULSE_LENGTH and tau_p is not None:
-            if len(self.pulses) >= self.max_events:
-                self.pulses.pop(next(iter(self.pulses)))
-            self.pulses[event_id] = (kind, float(tau_p))
+    def on_event(self, kind: str, event_id: str, tau_p: float | None) -> DecayWindow | None:
+        """A pulse seen on /wing/events (its acceptance may have come first: then it opens its
+        window now)."""
+        if kind not in PULSE_LENGTH or tau_p is None:
+            return None
+        _remember(self.pulses, event_id, (kind, float(tau_p)), self.max_events)
+        early = self.accepted.pop(event_id, None)
+        return self._open(event_id, early) if early is not None else None
 
     def on_feedback(self, event_id, accepted, t_start) -> DecayWindow | None:
         """An accepted pulse opens a window at its end (closing the one open before)."""
-        if not accepted or self.config is None or not isinstance(t_start, int | float):
+        if not accepted or not isinstance(event_id, str) or not isinstance(t_start, int | float):
             return None
-        if event_id not in self.pulses:
+        if event_id not in self.pulses:  # not (yet) seen: the event may still be on its way
             self.counts["pulses_unknown"] += 1
+            _remember(self.accepted, event_id, float(t_start), self.max_events)
+            return None
+        return self._open(event_id, float(t_start))
+
+    def _open(self, event_id: str, t_start: float) -> DecayWindow | None:
+        if self.config is None:
             return None
         kind, tau_p = self.pulses[event_id]
         done = self._close()
-        end = float(t_start) + PULSE_LENGTH[kind] * tau_p / self.config.tau_per_s
+        end = t_start + PULSE_LENGTH[kind] * tau_p / self.config.tau_per_s
         self.window = DecayWindow(self.config.speed, end, self.decay_s)
         return done
 
@@ -480,8 +518,9 @@ class SweepTracker:
             self.window.add_alpha(t_ns, alpha)
 
 
-def blast_decay(wing, *, duration_s: float = 1.5, dt: float = 1e-3, amplitude: float = 0.02,
-                tau_p: float = 5.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+def blast_decay(
+    wing, *, duration_s: float = 1.5, dt: float = 1e-3, amplitude: float = 0.02, tau_p: float = 5.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t s, ξ, α) of the free decay after a triangular blast (Eq. 30, r = 1) at the wing's speed,
     sampled every ``dt`` s from the end of the pulse: a simulated flight-test point."""
     from .loads import Blast
@@ -489,8 +528,9 @@ def blast_decay(wing, *, duration_s: float = 1.5, dt: float = 1e-3, amplitude: f
     from .stepping import simulate
 
     per_s = wing.U / wing.b  # τ per second
-    hist = simulate(build(wing), Blast(amplitude=amplitude, tau_p=tau_p),
-                    tau_p + duration_s * per_s, dt * per_s)  # fmt: skip
+    hist = simulate(
+        build(wing), Blast(amplitude=amplitude, tau_p=tau_p), tau_p + duration_s * per_s, dt * per_s
+    )
     k0 = int(np.searchsorted(hist.tau, tau_p * (1 + 1e-12)))
     return hist.t[k0:], hist["xi"][k0:], hist["alpha"][k0:]
 
@@ -544,8 +584,10 @@ def main(argv=None) -> int:
         print("fewer than 3 speeds: no prediction")
         return 0
     for q in (pr.zw, pr.damping):
-        print(f"  {q.method:8s}: {q.V_F:.5g} [{q.lower:.5g}, {q.upper:.5g}] {unit} "
-              f"= {q.V_F / (res.V_F * scale):.4f} x the eigenvalue flutter speed")  # fmt: skip
+        print(
+            f"  {q.method:8s}: {q.V_F:.5g} [{q.lower:.5g}, {q.upper:.5g}] {unit} "
+            f"= {q.V_F / (res.V_F * scale):.4f} x the eigenvalue flutter speed"
+        )
     print(f"  flutter margin F = {pr.margin:.4g} (rad/s)^4, {pr.margin_rel:.3f} of the first")
     return 0
 

@@ -41,6 +41,8 @@ from dataclasses import fields, replace
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only contend
 
+import numpy as np  # noqa: E402
+
 from .. import events  # noqa: E402
 from ..model.phase_space import (  # noqa: E402
     LIMIT_CYCLE,
@@ -378,7 +380,9 @@ def _make_node_class():
             except events.EventError:
                 self._counts["bad_events"] += 1  # the simulator tells the sender why
                 return
-            self.tracker.on_event(ev.kind, ev.id, ev.tau_p)
+            done = self.tracker.on_event(ev.kind, ev.id, ev.tau_p)
+            if done is not None:
+                self._submit(done)
 
         def _on_feedback(self, msg) -> None:
             try:
@@ -414,8 +418,11 @@ def _make_node_class():
             self._counts["identified_steps"] += 1
             self._prediction, self._sweep_points = pred, len(self.predictor.points)
             m = point.modes
+            gaps = int(np.count_nonzero(np.diff(t) > 1.5 * np.median(np.diff(t))))
             text = (
-                f"sweep: speed {window.speed:.6g}: zeta = {m[0].zeta:.4f}, {m[1].zeta:.4f} "
+                f"sweep: speed {window.speed:.6g} ({t.size} samples over {t[-1] - t[0]:.3f} s, "
+                f"{gaps} gaps, {'xi+alpha' if alpha is not None else 'xi only'}): "
+                f"zeta = {m[0].zeta:.4f}, {m[1].zeta:.4f} "
                 f"at {m[0].omega:.4g}, {m[1].omega:.4g} rad/s"
             )
             if pred is not None:
@@ -454,6 +461,7 @@ def _make_node_class():
             st.message = status_message(state)
             extra = dict(self._counts, rejected_samples=self.mon.rejected)
             extra.update(prediction_values(self._prediction, self._sweep_points))
+            extra.update({f"sweep_{k}": v for k, v in self.tracker.counts.items()})
             st.values = [KeyValue(key=k, value=v) for k, v in status_values(state, extra)]
             arr = DiagnosticArray(status=[st])
             t = state["t_last"]
