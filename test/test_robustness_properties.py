@@ -294,17 +294,11 @@ def test_injector_parameter_sets_give_a_plan_or_one_config_error(data):
     assert math.isfinite(plan.demand_lead_s) and math.isfinite(plan.send_ahead_s)
 
 
-# ---- defects found by the properties above (reported; strict xfails) ----------------------
+# ---- defects the properties above found, fixed in params.py: tiny inputs, derived ranges ---
 DIM = BASE["dimensional"]
 SEC = BASE["section"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ZeroDivisionError,
-    reason="make_wing divides by zero for a tiny positive chord, semispan, GJ, I_alpha or rho "
-    "(params.py:297-301): ZeroDivisionError instead of a one-line ValueError",
-)
 @pytest.mark.parametrize(
     "key", ["chord_m", "semispan_m", "GJ", "inertia_per_length", "air_density"]
 )
@@ -318,12 +312,6 @@ def test_tiny_dimensional_values_are_refused_with_value_error(key):
         make_wing(values)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the derived dimensionless wing is not checked against the section form's ranges: "
-    "elastic_axis_chord=5e-324 gives a = -1.0 (open end), EI=5e-324 gives omega_bar = 0 "
-    "(params.py:295-310)",
-)
 @pytest.mark.parametrize(
     "key,value,derived",
     [("elastic_axis_chord", 5e-324, "elastic_axis"), ("EI", 5e-324, "frequency_ratio")],
@@ -333,11 +321,6 @@ def test_derived_wing_stays_inside_the_section_ranges(key, value, derived):
         make_wing({**DIM, key: value})
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="aspect_ratio=5e-324 is accepted with eps = cos^2(sweep)/AR = inf (params.py:288); "
-    "build() then raises LinAlgError",
-)
 def test_tiny_aspect_ratio_is_refused():
     with pytest.raises(ValueError, match="aspect_ratio"):
         make_wing({**SEC, "aspect_ratio": 5e-324})

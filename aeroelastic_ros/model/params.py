@@ -257,8 +257,9 @@ def lift_slope(choice, AR: float, sweep: float) -> float:
     if choice == "2pi":
         return 2.0 * math.pi
     if choice == "helmbold":
+        # AR sqrt(1 + (C_Lα cos Λ/(π AR))²) written as a hypot: no overflow for a tiny AR
         c2, cl = 2.0 * math.pi, math.cos(sweep)
-        return c2 * AR / (cl * c2 / math.pi + AR * math.sqrt(1.0 + (c2 * cl / (math.pi * AR)) ** 2))
+        return c2 * AR / (cl * c2 / math.pi + math.hypot(AR, c2 * cl / math.pi))
     return float(choice)
 
 
@@ -286,6 +287,11 @@ def make_wing(values: dict) -> Wing:
     if form == "section":
         AR = v["aspect_ratio"]
         eps = cos_l**2 / AR
+        if not (math.isfinite(eps) and eps > 0):
+            raise ValueError(
+                f"parameter 'aspect_ratio' = {AR!r} is invalid (ε = cos²Λ/AR = {eps:g}): "
+                f"allowed {SPECS['aspect_ratio'].range_text()} with a finite ε"
+            )
         b, om_a, rho = v["semichord_m"], v["omega_alpha_rad_s"], v["air_density"]
         mu, om_bar = v["mass_ratio"], v["frequency_ratio"]
         r_a, x_a = v["radius_of_gyration"], v["static_unbalance"]
@@ -293,6 +299,17 @@ def make_wing(values: dict) -> Wing:
     else:
         l, c = v["semispan_m"], v["chord_m"]
         b, rho, m, I_a = c / 2.0, v["air_density"], v["mass_per_length"], v["inertia_per_length"]
+        # products that must not underflow to zero (tiny positive inputs), named by their input
+        for name, x in (("chord_m", b * b), ("semispan_m", l**4), ("mass_per_length", m * b * b),
+                        ("air_density", math.pi * rho * b * b),
+                        ("inertia_per_length", I_a * l * l)):  # fmt: skip
+            if not (x > 0 and math.isfinite(x)):
+                raise ValueError(
+                    f"parameter '{name}' = {v[name]!r} is invalid (the derived wing degenerates): "
+                    f"allowed {SPECS[name].range_text()}, and not so small that it underflows"
+                )
+        if v["GJ"] / (I_a * l * l) <= 0:
+            raise ValueError(f"parameter 'GJ' = {v['GJ']!r} is invalid (ω_α underflows to 0)")
         a = 2.0 * v["elastic_axis_chord"] - 1.0
         x_a = 2.0 * (v["cg_chord"] - v["elastic_axis_chord"])
         r_a = math.sqrt(I_a / (m * b**2))
@@ -303,9 +320,16 @@ def make_wing(values: dict) -> Wing:
         V = v["speed_m_s"] * cos_l / (b * om_a)
         eps = b / l
         AR = (l / b) * cos_l**2
-        for name, x, lim in (("mass_ratio (derived)", mu, 1e5), ("speed (derived)", V, 100)):
-            if not (0 < x <= lim):
-                raise ValueError(f"parameter '{name}' = {x:g} is invalid: allowed (0, {lim:g}]")
+        derived = (("mass_ratio", mu), ("speed", V), ("elastic_axis", a),
+                   ("frequency_ratio", om_bar), ("radius_of_gyration", r_a))  # fmt: skip
+        for name, x in derived:  # the dimensionless wing must lie in the section form's ranges
+            try:
+                SPECS[name].check(x)
+            except ValueError:
+                raise ValueError(
+                    f"parameter '{name} (derived)' = {x:g} is invalid: allowed "
+                    f"{SPECS[name].range_text()} (derived from the dimensional wing)"
+                ) from None
     if r_a**2 <= x_a**2:
         raise ValueError(
             f"parameter 'static_unbalance' = {x_a:g} is invalid (mass matrix not positive "
