@@ -320,6 +320,13 @@ def main(argv=None) -> int:
     if not Path(args.config).is_file():
         print(f"aeroelastic-ros run: error: config file {args.config} not found", file=sys.stderr)
         return 2
+    from .model.config import load_wing
+
+    try:  # the wing of the file, before any node starts: file:line and key of what is wrong
+        load_wing(args.config)
+    except ValueError as e:
+        print(f"aeroelastic-ros run: error: {e}", file=sys.stderr)
+        return 2
     if args.domain is not None and not 0 <= args.domain <= 232:
         print(
             f"aeroelastic-ros run: error: --domain {args.domain} out of range [0, 232]",

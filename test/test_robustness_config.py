@@ -80,10 +80,7 @@ CONFIG_KNOWN = {
     ("simulator", "broken"): "rclpy.init outside the try: RCLError traceback, exit 1 "
     "(simulator.py:590)",
 }
-_LAUNCH = ("aeroelastic-ros run does not read the file before starting the nodes (launcher.py "
-           "main): the nodes start, the simulator fails, exit 1")  # fmt: skip
-LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # one defect: a few suffice
-CONFIG_KNOWN.update({("launcher", k): _LAUNCH for k in LAUNCHER_KINDS})
+LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # the launcher reads the wing first
 
 
 def _config_cases():
