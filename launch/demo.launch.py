@@ -9,7 +9,7 @@ The simulator publishes /clock; every other node follows it (use_sim_time).
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -21,7 +21,11 @@ NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_br
 def generate_launch_description():
     default = os.path.join(get_package_share_directory("aeroelastic_ros"), "config", "default.yaml")
     config = LaunchConfiguration("config")
-    actions = [DeclareLaunchArgument("config", default_value=default, description="parameter file")]
+    discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # this host only
+    actions = [
+        DeclareLaunchArgument("config", default_value=default, description="parameter file"),
+        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery),
+    ]
     for name in NODES:
         params = [config] if name == "simulator" else [config, {"use_sim_time": True}]
         actions.append(

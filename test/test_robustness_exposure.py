@@ -189,10 +189,6 @@ def test_env_script_and_main_job_default_to_localhost():
     assert defaults, "flight_test.py does not default the discovery range to LOCALHOST"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="launch/demo.launch.py sets no ROS_AUTOMATIC_DISCOVERY_RANGE (Jazzy's default: SUBNET)",
-)
 def test_demo_launch_file_defaults_to_localhost():
     tree = ast.parse((ROOT / "launch" / "demo.launch.py").read_text())
     found = [
