@@ -320,10 +320,11 @@ def main(argv=None) -> int:
     if not Path(args.config).is_file():
         print(f"aeroelastic-ros run: error: config file {args.config} not found", file=sys.stderr)
         return 2
-    from .model.config import load_wing
+    from .model.config import load_wing, read_sections
 
-    try:  # the wing of the file, before any node starts: file:line and key of what is wrong
-        load_wing(args.config)
+    try:  # the file (and its wing, if it has one) before any node starts: file:line and key
+        if read_sections(args.config)[0].get("/**"):
+            load_wing(args.config)
     except ValueError as e:
         print(f"aeroelastic-ros run: error: {e}", file=sys.stderr)
         return 2

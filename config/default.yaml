@@ -32,7 +32,7 @@ simulator:
 pulse_injector:
   ros__parameters:
     schedule_kind: ["blast"]
-    schedule_t_start: [0.5]
+    schedule_t_start: [2.0]
     schedule_amplitude: [0.02]
     schedule_tau_p: [15.0]
     schedule_tau_w: [1.0]
