@@ -160,7 +160,7 @@ def nodes(ros_env, config_dir, tmp_path):
         "simulator": [exe("simulator"), "--ros-args", "--params-file", cfg]
         + ["-p", "rate_factor:=0.5"],
         "flutter_monitor": [exe("flutter_monitor"), "--ros-args", "-p", "sweep_bootstrap:=100"]
-        + ["-p", f"decay_window_s:={DECAY_S}", "-p", "phase_depth:=10000"],
+        + ["-p", f"decay_window_s:={DECAY_S}", "-p", "phase_depth:=10000", "-p", "sweep_pitch:=1"],
     }
     for name, cmd in cmds.items():
         log = open(tmp_path / f"{name}.log", "w+")

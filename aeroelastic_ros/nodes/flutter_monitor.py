@@ -21,8 +21,9 @@ Non-finite samples are ignored and counted (``rejected_samples``).
 
 Flutter speed from the response (issue 7): the node also follows ``/wing/events`` and
 ``/wing/event_feedback``; after each accepted pulse (blast, sonic boom, 1-cosine gust) it gathers
-the free decay from the end of the pulse for ``decay_window_s`` (ξ from ``/wing/phase``, α from
-``/wing/joint_states``), identifies both modes on a worker thread and feeds a
+the free decay from the end of the pulse for ``decay_window_s`` (ξ from ``/wing/phase``; with
+``sweep_pitch`` = 1 also α from ``/wing/joint_states``, which pays off with noisy measurements but
+doubles the message rate), identifies both modes on a worker thread and feeds a
 :class:`~aeroelastic_ros.model.sweep.SweepPredictor` with the speed from ``/wing/config``
 (U∞ in m/s for a dimensional wing, V for a section). From the third speed on it publishes
 ``/wing/flutter_prediction`` (latched): x = predicted flutter speed (ZW margin, or the damping
@@ -94,8 +95,9 @@ NODE_PARAMS = {  # name -> (default, description, low, high, read_only)
     "decay_window_s": (1.5, "free decay identified after each pulse (s, sim time)", 0.2, 60.0),
     "min_decay_s": (0.5, "a decay cut short by a new config is used if this long (s)", 0.1, 60.0),
     "sweep_bootstrap": (200, "bootstrap replicates of each identification (0: none)", 0, 2000),
+    "sweep_pitch": (0, "1: also identify from alpha (/wing/joint_states), for noisy data", 0, 1),
 }
-READ_ONLY = ("phase_depth", "decay_window_s", "min_decay_s", "sweep_bootstrap")
+READ_ONLY = ("phase_depth", "decay_window_s", "min_decay_s", "sweep_bootstrap", "sweep_pitch")
 
 
 def monitor_params(values: dict) -> MonitorParams:
@@ -259,9 +261,10 @@ def _make_node_class():
             )
             self.create_subscription(String, "/wing/events", self._on_event, qos.EVENTS)
             self.create_subscription(String, "/wing/event_feedback", self._on_feedback, qos.EVENTS)
-            self.create_subscription(
-                JointState, "/wing/joint_states", self._on_joint, phase_qos, raw=True
-            )
+            if int(self.get_parameter("sweep_pitch").value):  # a second 1 kHz stream: costly
+                self.create_subscription(
+                    JointState, "/wing/joint_states", self._on_joint, phase_qos, raw=True
+                )
             self._steady = Clock(clock_type=ClockType.STEADY_TIME)
             self._timer = self.create_timer(
                 float(self.get_parameter("diagnostic_period_s").value),
