@@ -1,6 +1,8 @@
 """Bad events over real DDS: each refused (or rate-limited) with a one-line reason on
 ``/wing/event_feedback``, none applied twice, and nothing else changes: the telemetry of a run with
-the refused events equals that of a run without them (same accepted blast), sample for sample.
+the refused events equals that of a run without them (same accepted blast), sample for sample
+(to 1e-9 of the largest value: the blast's τ_start, computed at acceptance, differs in the last
+bits).
 
 The event schema's parser has its own property tests in test/test_events.py; here the installed
 simulator judges the events it receives.
@@ -164,7 +166,7 @@ def test_a_flood_is_rate_limited_and_nothing_is_applied_twice(runs):
 
 def test_telemetry_with_refused_events_equals_the_run_without(runs):
     (p_ref, a_ref, fb_ref, st_ref), (p_bad, a_bad, fb_bad, _) = runs
-    assert fb_ref[0]["tau_start"] == pytest.approx(fb_bad[0]["tau_start"], rel=1e-12)
+    assert fb_ref[0]["tau_start"] == pytest.approx(fb_bad[0]["tau_start"], rel=1e-12)  # ulps
     assert st_ref["events_applied"] == "1"
     common = sorted(set(p_ref) & set(p_bad))
     span = (T_END * 1e9 - common[0]) / 1e6  # ms from the first sample both runs received
@@ -174,9 +176,10 @@ def test_telemetry_with_refused_events_equals_the_run_without(runs):
     moved = np.abs(x_ref[:, 0]) > 0
     assert moved.any() and not moved[np.array(common) < T_GOOD * 1e9].any()  # blast at T_GOOD
     scale = max(1.0, float(np.max(np.abs(x_ref))))
-    assert float(np.max(np.abs(x_ref - x_bad))) <= 1e-12 * scale
+    # tau_start = tau + (t_start - t_now) U/b depends on when it was accepted: equal to rounding
+    assert float(np.max(np.abs(x_ref - x_bad))) <= 1e-9 * scale
     ca = sorted(set(a_ref) & set(a_bad))
     y_ref, y_bad = np.array([a_ref[k] for k in ca]), np.array([a_bad[k] for k in ca])
     scale = max(1.0, float(np.max(np.abs(y_ref))))
-    assert float(np.max(np.abs(y_ref - y_bad))) <= 1e-12 * scale
+    assert float(np.max(np.abs(y_ref - y_bad))) <= 1e-9 * scale
     assert math.isfinite(scale)

@@ -16,6 +16,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -170,7 +171,6 @@ def _drive(node: str, jobs_path: str, out_path: str, timeout: float) -> None:
     import traceback
 
     mod = importlib.import_module(f"aeroelastic_ros.nodes.{node}")
-    results = []
     saved = os.dup(1), os.dup(2)
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     for i, args in enumerate(json.loads(Path(jobs_path).read_text())):
@@ -205,11 +205,39 @@ def _drive(node: str, jobs_path: str, out_path: str, timeout: float) -> None:
                 signal.signal(sig, h)
         if fired.is_set():
             rc = "running"
-        results.append({"rc": rc, "log": Path(log).read_text(errors="replace")})
-    Path(out_path).write_text(json.dumps(results))
+        result = {"rc": rc, "log": Path(log).read_text(errors="replace")}
+        with open(out_path, "a") as f:  # one line per case, so a hung driver loses only one
+            f.write(json.dumps(result) + "\n")
 
 
 _RESULTS: dict[str, dict] = {}
+
+
+def _run_driver(name: str, jobs: list, tmp: Path, env: dict, stall_s: float = 60.0) -> list:
+    """Results of ``jobs`` for node ``name``; a driver that makes no progress for ``stall_s`` s
+    is killed, its current case recorded as 'hung', and a new driver goes on from the next."""
+    results: list = []
+    while len(results) < len(jobs):
+        start = len(results)
+        jobs_path = tmp / f"{name}.{start}.jobs.json"
+        out_path = tmp / f"{name}.{start}.results.jsonl"
+        jobs_path.write_text(json.dumps(jobs[start:]))
+        cmd = [sys.executable, str(HERE), name, str(jobs_path), str(out_path), "6"]
+        proc = subprocess.Popen(cmd, env=env)
+        done, last = 0, time.monotonic()
+        while proc.poll() is None and time.monotonic() - last < stall_s:
+            time.sleep(0.2)
+            n = len(out_path.read_text().splitlines()) if out_path.exists() else 0
+            if n > done:
+                done, last = n, time.monotonic()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        lines = out_path.read_text().splitlines() if out_path.exists() else []
+        results += [json.loads(ln) for ln in lines]
+        if len(results) < len(jobs):
+            results.append({"rc": "hung", "log": f"no result within {stall_s} s"})
+    return results
 
 
 def results_for(node: str, tmp: Path, env: dict) -> dict:
@@ -218,20 +246,16 @@ def results_for(node: str, tmp: Path, env: dict) -> dict:
     if node in _RESULTS:
         return _RESULTS[node]
     tmp.mkdir(parents=True, exist_ok=True)
-    running = {}
-    for name in NODES:
-        if node_missing(name):
-            continue
-        keys = cases(name)
-        jobs = [args_for(name, form, p, v, tmp) for form, p, v, _ in keys]
-        jobs_path, out_path = tmp / f"{name}.jobs.json", tmp / f"{name}.results.json"
-        jobs_path.write_text(json.dumps(jobs))
-        cmd = [sys.executable, str(HERE), name, str(jobs_path), str(out_path), "6"]
-        running[name] = (subprocess.Popen(cmd, env=env), keys, out_path)
-    for name, (proc, keys, out_path) in running.items():
-        assert proc.wait(timeout=600) == 0, f"driver of {name} failed"
-        res = json.loads(out_path.read_text())
-        _RESULTS[name] = {(f, p, v): r for (f, p, v, _), r in zip(keys, res, strict=True)}
+    from concurrent.futures import ThreadPoolExecutor
+
+    names = [n for n in NODES if not node_missing(n)]
+    keys = {n: cases(n) for n in names}
+    jobs = {n: [args_for(n, form, p, v, tmp) for form, p, v, _ in keys[n]] for n in names}
+    with ThreadPoolExecutor(len(names)) as pool:
+        futures = {n: pool.submit(_run_driver, n, jobs[n], tmp, env) for n in names}
+        for n, fut in futures.items():
+            res = fut.result()
+            _RESULTS[n] = {(f, p, v): r for (f, p, v, _), r in zip(keys[n], res, strict=True)}
     return _RESULTS[node]
 
 

@@ -108,7 +108,7 @@ def event_rows():
         rows.append([label, f"`{shown}`", f"refused, id {eid!r}, reason has '{words}'"])
     flood = "each refused: 'rate limit' once the 20/s bucket is empty, else 'past'"
     rows.append([f"flood of {t.FLOOD} at once", "blasts with t_start in the past", flood])
-    same = "telemetry equal to 1e-12 sample for sample; events_applied = 1"
+    same = "telemetry equal sample for sample (to 1e-9 relative); events_applied = 1"
     rows.append(["all of the above", "run vs run without them", same])
     return rows
 
