@@ -518,6 +518,24 @@ class SweepTracker:
             self.window.add_alpha(t_ns, alpha)
 
 
+def sweep_step(points, speed: float, t, xi, alpha, n_boot: int, seed: int = 0):
+    """One step of a sweep as a pure function (for a worker process): identify the decay, add it
+    to a copy of ``points`` and predict. Returns (the new point, all points, prediction or None);
+    ValueError if the decay is unusable."""
+    sp = SweepPredictor(n_boot=n_boot, seed=seed)
+    sp.points = list(points)
+    p = sp.identify(speed, t, xi, alpha)
+    sp.add_point(p)
+    return p, sp.points, sp.predict()
+
+
+def worker_init() -> None:
+    """Worker-process initializer: Ctrl-C is the parent's to handle."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def blast_decay(
     wing, *, duration_s: float = 1.5, dt: float = 1e-3, amplitude: float = 0.02, tau_p: float = 5.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -598,6 +616,8 @@ __all__ = [
     "SweepConfig",
     "SweepTracker",
     "sweep_config",
+    "sweep_step",
+    "worker_init",
     "ModeEstimate",
     "SpeedPoint",
     "SweepPrediction",

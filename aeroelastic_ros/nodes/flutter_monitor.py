@@ -51,7 +51,7 @@ from ..model.phase_space import (  # noqa: E402
     MonitorParams,
     PhaseSpaceMonitor,
 )
-from ..model.sweep import SweepPredictor, SweepTracker  # noqa: E402
+from ..model.sweep import SweepTracker, sweep_step, worker_init  # noqa: E402
 
 NODE_NAME = "flutter_monitor"
 STATUS_NAME = "flutter_monitor: phase space"
@@ -184,7 +184,10 @@ def parse_config(text: str) -> tuple[object, float | None]:
 
 def _make_node_class():
     """Build the rclpy node class (rclpy imported only when the node runs)."""
-    from concurrent.futures import ThreadPoolExecutor
+    import multiprocessing
+    import threading
+    from collections import deque
+    from concurrent.futures import CancelledError, ProcessPoolExecutor
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PointStamped, Vector3Stamped
@@ -251,8 +254,20 @@ def _make_node_class():
                     float(self.get_parameter("decay_window_s").value),
                 ),
             )
-            self.predictor = SweepPredictor(n_boot=int(self.get_parameter("sweep_bootstrap").value))
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sweep")
+            # identification runs in a worker process: in a thread it would take the GIL from
+            # the executor, which then loses samples of the next decay on a busy machine
+            self._n_boot = int(self.get_parameter("sweep_bootstrap").value)
+            self._pool = ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=worker_init,
+            )
+            self._pool.submit(int)  # start the worker (imports numpy, scipy) ahead of need
+            self._lock = threading.Lock()
+            self._queue: deque = deque()  # (sweep generation, window) waiting for the worker
+            self._busy = False
+            self._gen = 0
+            self._points: list = []
             self._prediction = None
             self._sweep_points = 0
             self._counts.update(identified_steps=0, failed_steps=0, bad_events=0)
@@ -335,7 +350,7 @@ def _make_node_class():
             if done is not None:
                 self._submit(done)
             if new_sweep:
-                self._pool.submit(self._new_sweep)
+                self._new_sweep()
             self._config_key, self._t_config = key, key[1]
             self._period_guess = period
             before = self.mon.verdict
@@ -400,26 +415,58 @@ def _make_node_class():
             if done is not None:
                 self._submit(done)
 
-        # the sweep (worker thread: identification takes ~1 s with the bootstrap) ----------
+        # the sweep (worker process: identification takes ~1 s with the bootstrap) ---------
         def _submit(self, window) -> None:
-            self._pool.submit(self._identify, window)
+            with self._lock:
+                self._queue.append((self._gen, window))
+                if not self._busy:
+                    self._next_locked()
 
         def _new_sweep(self) -> None:
-            self.predictor.reset()
-            self._prediction, self._sweep_points = None, 0
+            with self._lock:
+                self._gen += 1
+                self._points, self._prediction, self._sweep_points = [], None, 0
 
-        def _identify(self, window) -> None:
+        def _next_locked(self) -> None:
+            """Hand the oldest current window to the worker (one at a time: each step needs
+            the points of the steps before it)."""
+            while self._queue:
+                gen, w = self._queue.popleft()
+                if gen != self._gen:
+                    continue  # from a sweep that has since been abandoned
+                t, xi, alpha = w.arrays()
+                try:
+                    fut = self._pool.submit(
+                        sweep_step, list(self._points), w.speed, t, xi, alpha, self._n_boot
+                    )
+                except RuntimeError:  # the pool is shut down (node stopping) or broken
+                    break
+                self._busy = True
+                fut.add_done_callback(lambda f, g=gen, w=w, t=t, a=alpha: self._done(f, g, w, t, a))
+                return
+            self._busy = False
+
+        def _done(self, fut, gen: int, window, t, alpha) -> None:
             try:
-                t, xi, alpha = window.arrays()
-                point = self.predictor.identify(window.speed, t, xi, alpha)
-                self.predictor.add_point(point)
-                pred = self.predictor.predict()
+                point, points, pred = fut.result()
+            except CancelledError:
+                return
             except Exception as e:  # a bad decay costs this step, never the node
                 self._counts["failed_steps"] += 1
                 self.get_logger().warning(f"sweep: step at {window.speed:.6g} not used: {e}")
-                return
-            self._counts["identified_steps"] += 1
-            self._prediction, self._sweep_points = pred, len(self.predictor.points)
+            else:
+                with self._lock:
+                    current = gen == self._gen
+                    if current:
+                        self._points, self._prediction = points, pred
+                        self._sweep_points = len(points)
+                if current:
+                    self._counts["identified_steps"] += 1
+                    self._report(window, t, alpha, point, pred)
+            with self._lock:
+                self._next_locked()
+
+        def _report(self, window, t, alpha, point, pred) -> None:
             m = point.modes
             gaps = int(np.count_nonzero(np.diff(t) > 1.5 * np.median(np.diff(t))))
             text = (
@@ -498,6 +545,11 @@ def main(argv=None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # SIGINT landing inside rclpy's take (pybind11 then reports "Unable to convert call
+        # argument"): a stop like any other once the context is shut down, a bug otherwise
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
