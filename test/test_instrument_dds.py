@@ -157,8 +157,10 @@ def nodes(ros_env, config_dir, tmp_path):
     procs = []
     cfg = os.path.join(config_dir, "goland.yaml")
     cmds = {
+        # real time: at rate_factor 2 (4 kHz of phase + joint states) the monitor falls behind
+        # on this shared 2-core machine and the test points have to be flown again and again
         "simulator": [exe("simulator"), "--ros-args", "--params-file", cfg]
-        + ["-p", "rate_factor:=0.5"],
+        + ["-p", "rate_factor:=1.0"],
         "flutter_monitor": [exe("flutter_monitor"), "--ros-args", "-p", "sweep_bootstrap:=100"]
         + ["-p", f"decay_window_s:={DECAY_S}", "-p", "phase_depth:=10000", "-p", "sweep_pitch:=1"],
     }
