@@ -113,7 +113,7 @@ def _command(node: str, path: Path, tmp: Path) -> list[str]:
 _RUNS: dict = {}
 
 
-def run_all(tmp: Path, env: dict, timeout: float = 12.0) -> dict:
+def run_all(tmp: Path, env: dict, timeout: float = 40.0) -> dict:
     """Run every config case, four at a time; {(node, kind): (rc, out, err, key, line, dir)}.
     A process still running after ``timeout`` s accepted its file: SIGINT (the launcher stops
     its children), then SIGKILL; its rc is 'running'."""
