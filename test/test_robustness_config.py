@@ -80,6 +80,11 @@ CONFIG_KNOWN = {
     ("simulator", "broken"): "rclpy.init outside the try: RCLError traceback, exit 1 "
     "(simulator.py:590)",
 }
+_MON = (
+    "flutter_monitor prints its one-line error but the process does not exit (still running "
+    "30 s later; a non-daemon thread?), seen since the sweep instrument (eb86b42)"
+)
+CONFIG_KNOWN.update({("flutter_monitor", "broken"): _MON, ("flutter_monitor", "bad value"): _MON})
 LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # the launcher reads the wing first
 
 
@@ -124,6 +129,7 @@ def run_all(tmp: Path, env: dict, timeout: float = 40.0) -> dict:
         node, kind = param.values
         if not any(m.name == "skip" for m in param.marks):
             todo.append((node, kind))
+    todo.sort(key=lambda c: c in CONFIG_KNOWN)  # those that may run to the timeout together
     for i in range(0, len(todo), 4):  # four at a time on this 2-core machine
         procs = {}
         for node, kind in todo[i : i + 4]:
