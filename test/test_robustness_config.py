@@ -81,9 +81,10 @@ CONFIG_KNOWN = {
     "(simulator.py:590)",
 }
 _MON = (
-    "flutter_monitor prints its one-line error but the process does not exit (still running "
-    "30 s later; a non-daemon thread?), seen since the sweep instrument (eb86b42)"
+    "load-dependent: flutter_monitor prints its one-line error but sometimes has not exited "
+    "20 s later (3 of 4 runs on the loaded host, since the sweep instrument eb86b42)"
 )
+FLAKY = {("flutter_monitor", "broken"), ("flutter_monitor", "bad value")}  # non-strict xfails
 CONFIG_KNOWN.update({("flutter_monitor", "broken"): _MON, ("flutter_monitor", "bad value"): _MON})
 LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # the launcher reads the wing first
 
@@ -99,7 +100,8 @@ def _config_cases():
             why = node_missing(node) if node != "launcher" else None
             marks = [pytest.mark.skip(reason=why)] if why else []
             if (node, kind) in CONFIG_KNOWN:
-                marks.append(pytest.mark.xfail(strict=True, reason=CONFIG_KNOWN[(node, kind)]))
+                strict = (node, kind) not in FLAKY
+                marks.append(pytest.mark.xfail(strict=strict, reason=CONFIG_KNOWN[(node, kind)]))
             out.append(pytest.param(node, kind, marks=marks, id=f"{node}-{kind}"))
     return out
 
