@@ -17,6 +17,7 @@ ROS domain (215-232, not the tests' 1-100) on loopback; every process started is
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -41,6 +42,8 @@ GOALS = {"drift_ms": 1.0, "jitter_p99_ms": 2.0, "cpu_percent": 25.0, "rate_facto
 RATES = (1, 2, 3, 5, 7, 10, 14, 20, 28)  # rate factors (x 4000 msg/s for the message ladders)
 _TICK = os.sysconf("SC_CLK_TCK")
 BARE_NODE = "bare rclpy node"
+REANCHOR_NS = 10_000_000_000  # jitter reference: the best lag of the following 10 s
+_RUN = itertools.count()  # a fresh directory (and bag) for every run, retries included
 
 
 FIFO = ("chrt", "-f", "10")  # SCHED_FIFO priority 10: what the pacing does when not preempted
@@ -145,8 +148,29 @@ def grid_stats(stamps: np.ndarray) -> dict:
     }
 
 
+def forward_min(t: np.ndarray, x: np.ndarray, span: int) -> np.ndarray:
+    """min of x over [t_i, t_i + span] for every i (t ascending)."""
+    out = np.empty_like(x)
+    q: list = []  # indices, x increasing; a monotonic deque run backwards in time
+    head = 0
+    for i in range(len(x) - 1, -1, -1):
+        while len(q) > head and x[q[-1]] >= x[i]:
+            q.pop()
+        q.append(i)
+        while t[q[head]] > t[i] + span:
+            head += 1
+        out[i] = x[q[head]]
+        if head > 4096:  # keep the list short
+            q, head = q[head:], 0
+    return out
+
+
 def pacing_stats(rec: dict, w0: int, w1: int) -> dict:
-    """Jitter (receive time against the ideal grid), drift and missed samples in [w0, w1]."""
+    """Jitter, drift and missed samples in [w0, w1].
+
+    Jitter: each sample's receive time minus its stamp, less the smallest such lag of the next
+    10 s: lateness against the ideal grid, re-anchored where the simulator re-anchors (after a
+    stall of more than 1 s); those show as drift. ``jitter_from_start_p99_ms`` keeps one grid."""
     out = {"window_s": (w1 - w0) / 1e9}
     missed = 0
     for t in TELEMETRY:
@@ -157,8 +181,8 @@ def pacing_stats(rec: dict, w0: int, w1: int) -> dict:
         out.setdefault("received", {})[t] = g["received"]
         if t == TELEMETRY[0]:  # jitter and drift of the first message of each sample
             r, s = rt[sel], st[sel]
-    lag = r - s  # receive time minus sim time; its minimum is the best case
-    late = (lag - lag.min()) / 1e6
+    lag = r - s  # receive time minus sim time: constant on the ideal grid
+    late = (lag - forward_min(r, lag, REANCHOR_NS)) / 1e6
     first, last = r < r[0] + 1_000_000_000, r > r[-1] - 1_000_000_000
     out.update(
         samples=int(r.size),
@@ -166,6 +190,7 @@ def pacing_stats(rec: dict, w0: int, w1: int) -> dict:
         jitter_p50_ms=float(np.percentile(late, 50)),
         jitter_p99_ms=float(np.percentile(late, 99)),
         jitter_max_ms=float(late.max()),
+        jitter_from_start_p99_ms=float(np.percentile(lag - lag.min(), 99)) / 1e6,
         # sim time minus wall time, last second against first second of the window
         drift_ms=float(np.median(lag[first]) - np.median(lag[last])) / 1e6,
         sim_over_wall=float((s[-1] - s[0]) / (r[-1] - r[0])),
@@ -280,7 +305,7 @@ def sim_recorder(tmp: Path, domain: int, rate: float, seconds: float) -> dict:
     """Simulator at ``rate_factor`` = rate (0: free-run) into the recorder; losses counted in
     the bag: gaps in the stamps of each topic, and samples the simulator's last diagnostics
     (also in the bag) report that the bag does not hold."""
-    with Procs(tmp / f"sim_rec_{rate:g}", domain) as ps:
+    with Procs(tmp / f"sim_rec_{rate:g}_{next(_RUN)}", domain) as ps:
         bag = ps.tmp / "run.mcap"
         rec = ps.start("recorder", [BIN / "recorder", "--ros-args", "-p", f"output:={bag}"],
                        wait="recording to")  # fmt: skip
@@ -318,7 +343,7 @@ def sim_recorder(tmp: Path, domain: int, rate: float, seconds: float) -> dict:
 def pub_sink(tmp: Path, domain: int, msgs_per_s: float, seconds: float, sink: str) -> dict:
     """The ``pub`` probe at msgs_per_s over the four topics into the recorder (a bag) or the
     bare raw subscriber (``listen``, EventsExecutor, the recorder's QoS and depth)."""
-    with Procs(tmp / f"pub_{sink}_{msgs_per_s:g}", domain) as ps:
+    with Procs(tmp / f"pub_{sink}_{msgs_per_s:g}_{next(_RUN)}", domain) as ps:
         if sink == "recorder":
             bag = ps.tmp / "run.mcap"
             cmd = [BIN / "recorder", "--ros-args", "-p", f"output:={bag}"]
