@@ -187,7 +187,6 @@ def _make_node_class():
     import multiprocessing
     import threading
     from collections import deque
-    from concurrent.futures import CancelledError, ProcessPoolExecutor
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from geometry_msgs.msg import PointStamped, Vector3Stamped
@@ -257,12 +256,8 @@ def _make_node_class():
             # identification runs in a worker process: in a thread it would take the GIL from
             # the executor, which then loses samples of the next decay on a busy machine
             self._n_boot = int(self.get_parameter("sweep_bootstrap").value)
-            self._pool = ProcessPoolExecutor(
-                max_workers=1,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=worker_init,
-            )
-            self._pool.submit(int)  # start the worker (imports numpy, scipy) ahead of need
+            self._pool = multiprocessing.get_context("spawn").Pool(1, initializer=worker_init)
+            self._pool.apply_async(int)  # start the worker (imports numpy, scipy) ahead of need
             self._lock = threading.Lock()
             self._queue: deque = deque()  # (sweep generation, window) waiting for the worker
             self._busy = False
@@ -435,26 +430,31 @@ def _make_node_class():
                 if gen != self._gen:
                     continue  # from a sweep that has since been abandoned
                 t, xi, alpha = w.arrays()
+                args = (list(self._points), w.speed, t, xi, alpha, self._n_boot)
                 try:
-                    fut = self._pool.submit(
-                        sweep_step, list(self._points), w.speed, t, xi, alpha, self._n_boot
+                    self._pool.apply_async(
+                        sweep_step,
+                        args,
+                        callback=lambda r, g=gen, w=w, t=t, a=alpha: self._done(
+                            r, None, g, w, t, a
+                        ),
+                        error_callback=lambda e, g=gen, w=w, t=t, a=alpha: self._done(
+                            None, e, g, w, t, a
+                        ),
                     )
-                except RuntimeError:  # the pool is shut down (node stopping) or broken
+                except ValueError:  # the pool is closed: the node is stopping
                     break
                 self._busy = True
-                fut.add_done_callback(lambda f, g=gen, w=w, t=t, a=alpha: self._done(f, g, w, t, a))
                 return
             self._busy = False
 
-        def _done(self, fut, gen: int, window, t, alpha) -> None:
-            try:
-                point, points, pred = fut.result()
-            except CancelledError:
-                return
-            except Exception as e:  # a bad decay costs this step, never the node
+        def _done(self, result, error, gen: int, window, t, alpha) -> None:
+            """The worker's answer (on the pool's result thread)."""
+            if error is not None:  # a bad decay costs this step, never the node
                 self._counts["failed_steps"] += 1
-                self.get_logger().warning(f"sweep: step at {window.speed:.6g} not used: {e}")
+                self.get_logger().warning(f"sweep: step at {window.speed:.6g} not used: {error}")
             else:
+                point, points, pred = result
                 with self._lock:
                     current = gen == self._gen
                     if current:
@@ -462,7 +462,10 @@ def _make_node_class():
                         self._sweep_points = len(points)
                 if current:
                     self._counts["identified_steps"] += 1
-                    self._report(window, t, alpha, point, pred)
+                    try:
+                        self._report(window, t, alpha, point, pred)
+                    except Exception as e:  # never kill the pool's result thread
+                        self.get_logger().error(f"sweep: reporting step failed: {e}")
             with self._lock:
                 self._next_locked()
 
@@ -493,7 +496,7 @@ def _make_node_class():
             self._pub_pred.publish(m)
 
         def destroy_node(self):
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool.terminate()  # an identification in progress is not worth waiting for
             return super().destroy_node()
 
         # outputs ---------------------------------------------------------------------------
