@@ -25,6 +25,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from .nodes import qos
+from .nodes.spinner import Spinner
 
 VERDICT_LEVEL = {b"\x00": 0, b"\x01": 1, b"\x02": 2, b"\x03": 3}
 
@@ -67,8 +68,7 @@ class Director:
         self.fire = n.create_client(Trigger, "/pulse_injector/fire")
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(n)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.executor)
 
     # --- callbacks -------------------------------------------------------------------------
     def _on_clock(self, msg):
@@ -197,7 +197,7 @@ class Director:
             time.sleep(0.05)
 
     def close(self):
-        self.executor.shutdown(timeout_sec=1.0)
+        self.spinner.stop()
         self.node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

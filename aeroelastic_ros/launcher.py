@@ -57,6 +57,16 @@ def command(name: str, config, extra_args=(), bin_dir: Path | None = None) -> li
     return cmd
 
 
+def hold_args(followers: int, timeout: float) -> list[str]:
+    """Simulator arguments that hold sim time at t0 until ``followers`` nodes are on /clock."""
+    return [
+        "-p",
+        f"wait_for_clock_nodes:={followers}",
+        "-p",
+        f"wait_for_clock_timeout_s:={float(timeout)}",
+    ]
+
+
 def child_env(env=None, domain: int | None = None) -> dict:
     """The children's environment: loopback discovery unless set, unbuffered Python output."""
     env = dict(os.environ if env is None else env)
@@ -232,7 +242,8 @@ def start_nodes(
     """Start each node that exists as a child process; those that do not are reported, skipped.
 
     The sim-time nodes start first; the simulator (which starts the clock) only once they are on
-    the ROS graph (at most ``ready_timeout`` s; 0: all at once), so none misses the start.
+    the ROS graph, and it holds sim time at t0 until they all subscribe to ``/clock`` (each wait
+    at most ``ready_timeout`` s; 0: all at once, no hold), so none misses the start.
     ``env`` is the base environment (default ``os.environ``); ``output`` a text stream for the
     prefixed lines (default stdout); ``bin_dir`` where the executables are (default the venv's);
     ``cancel`` an event that ends the wait early.
@@ -257,7 +268,10 @@ def start_nodes(
             launch.say("launcher", f"not on the ROS graph yet: {', '.join(absent)}")
     if cancel is None or not cancel.is_set():
         for name in clocks:
-            launch._start(name, command(name, config, extra_args, bin_dir), env)
+            cmd = command(name, config, extra_args, bin_dir)
+            if followers and ready_timeout > 0:  # sim time waits until they all hear /clock
+                cmd += hold_args(len(followers), ready_timeout)
+            launch._start(name, cmd, env)
     if launch.procs:
         launch.say("launcher", f"started {', '.join(launch.procs)}")
     return launch

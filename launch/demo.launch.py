@@ -27,7 +27,10 @@ def generate_launch_description():
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery),
     ]
     for name in NODES:
-        params = [config] if name == "simulator" else [config, {"use_sim_time": True}]
+        if name == "simulator":  # sim time holds at 0 until the other nodes hear /clock
+            params = [config, {"wait_for_clock_nodes": len(NODES) - 1}]
+        else:
+            params = [config, {"use_sim_time": True}]
         actions.append(
             Node(
                 package="aeroelastic_ros",

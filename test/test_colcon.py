@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from aeroelastic_ros import launcher
+from aeroelastic_ros.nodes.spinner import Spinner
 
 ROOT = Path(__file__).resolve().parent.parent
 COLCON = Path(sys.executable).parent / "colcon"
@@ -171,14 +172,13 @@ def test_installed_simulator_publishes_joint_states(ws, ros_env):
     node.create_subscription(JointState, "/wing/joint_states", on_js, qos_profile_sensor_data)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    spinner = threading.Thread(target=ex.spin, daemon=True)
-    spinner.start()
+    spinner = Spinner(ex)
     try:
         end = time.monotonic() + 30.0
         while time.monotonic() < end and len(got) < 20 and proc.poll() is None:
             time.sleep(0.05)
     finally:
-        ex.shutdown()
+        spinner.stop()
         node.destroy_node()
         ctx.try_shutdown()
         if proc.poll() is None:

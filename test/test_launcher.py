@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from aeroelastic_ros import launcher
+from aeroelastic_ros.nodes.spinner import Spinner
 
 ROOT = Path(__file__).resolve().parent.parent
 FAKE = """#!{python}
@@ -289,7 +290,7 @@ def test_start_nodes_runs_simulator_and_injector_together(ros_env):
     )
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    threading.Thread(target=ex.spin, daemon=True).start()
+    spinner = Spinner(ex)
     out = io.StringIO()
     launch = launcher.start_nodes(
         ROOT / "config" / "default.yaml", ["simulator", "pulse_injector"], env=ros_env, output=out
@@ -302,7 +303,7 @@ def test_start_nodes_runs_simulator_and_injector_together(ros_env):
         assert seen[key]["sent"] == "1" and seen[key]["refused"] == "0"
     finally:
         launch.stop()
-        ex.shutdown()
+        spinner.stop()
         node.destroy_node()
         ctx.try_shutdown()
     assert not launch.alive()

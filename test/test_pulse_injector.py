@@ -13,6 +13,7 @@ import yaml
 
 from aeroelastic_ros import events
 from aeroelastic_ros.nodes import pulse_injector as pi
+from aeroelastic_ros.nodes.spinner import Spinner
 
 EXE = Path(sys.executable).parent / "pulse_injector"
 DEFAULTS = {k: v[0] for k, v in pi.SCALARS.items()}
@@ -120,8 +121,7 @@ class Probe:
         self.node.create_timer(0.02, self._tick_clock)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spinner = Spinner(self.executor)
         self._Clock = Clock
 
     def _on_event(self, msg):
@@ -149,7 +149,7 @@ class Probe:
             return list(self.events)
 
     def close(self):
-        self.executor.shutdown()
+        self.spinner.stop()
         self.node.destroy_node()
         self.context.try_shutdown()
 

@@ -52,7 +52,8 @@ def simulator_cases(form: str):
         if s.kind == "float":
             out += _float_cases(s.name, s.lo, s.hi, s.lo_open, s.hi_open)
         elif s.kind == "int":
-            out += [(s.name, "2", "above"), (s.name, "0.5", "wrong type"), (s.name, "abc", "type")]
+            out += [(s.name, str(int(s.hi) + 1), "above"), (s.name, str(int(s.lo) - 1), "below")]
+            out += [(s.name, "0.5", "wrong type"), (s.name, "abc", "type")]
         elif s.kind == "choice":
             out += [(s.name, "galerkin", "not a choice"), (s.name, "1", "wrong type")]
         elif s.kind == "lift_slope":

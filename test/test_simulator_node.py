@@ -453,3 +453,47 @@ def test_non_finite_state_stops_without_publishing(config_dir):
         sim.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def _sim_status(pr) -> dict:
+    sts = [s for m in pr.msgs("/diagnostics") for s in m.status if s.name.startswith("simulator")]
+    return {kv.key: kv.value for kv in sts[-1].values} if sts else {}
+
+
+def test_sim_time_holds_at_t0_until_the_followers_hear_clock(run_sim):
+    """wait_for_clock_nodes: sim time stays at t0 (diagnostics say holding) until that many
+    other nodes subscribe to /clock, then starts; a follower that never comes ends the hold at
+    the timeout, with a warning."""
+    pr = Probe(["/diagnostics", "/wing/phase"])  # no /clock subscription: not a follower
+    follower = None
+    try:
+        run_sim("default.yaml", "-p", "wait_for_clock_nodes:=1", "-p",
+                "wait_for_clock_timeout_s:=120.0")  # fmt: skip
+        wait_for(lambda: _sim_status(pr).get("state") == "holding", 20, "the hold")
+        time.sleep(2.0)
+        vals = _sim_status(pr)
+        assert vals["state"] == "holding" and float(vals["sim_time_s"]) == 0.0, vals
+        assert {ns(m.header.stamp) for m in pr.msgs("/wing/phase")} == {0}
+        follower = Probe(["/clock"])
+        wait_for(lambda: float(_sim_status(pr).get("sim_time_s", 0)) > 1.0, 30, "sim time")
+        assert _sim_status(pr)["state"] == "running"
+        assert ns(follower.msgs("/clock")[0].clock) == 0  # the follower saw t0 first
+        check_grid([ns(m.header.stamp) for m in pr.msgs("/wing/phase")])
+    finally:
+        pr.close()
+        if follower is not None:
+            follower.close()
+
+
+def test_hold_ends_at_the_timeout_with_a_warning(run_sim, tmp_path):
+    pr = Probe(["/diagnostics"])
+    try:
+        p = run_sim("default.yaml", "-p", "wait_for_clock_nodes:=3", "-p",
+                    "wait_for_clock_timeout_s:=1.0")  # fmt: skip
+        wait_for(lambda: float(_sim_status(pr).get("sim_time_s", 0)) > 1.0, 30, "sim time")
+        assert _sim_status(pr)["state"] == "running"
+        assert p.poll() is None
+    finally:
+        pr.close()
+    log = (tmp_path / "sim0.log").read_text()
+    assert "sim time starts with 0 of 3 node(s) on /clock after 1 s" in log, log

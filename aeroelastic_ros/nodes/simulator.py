@@ -66,6 +66,10 @@ NODE_SPECS: dict[str, Spec] = {
         Spec("max_events_per_s", "float", "token-bucket rate limit on incoming events", "1/s",
              0, 1e6, True, default=20.0),
         Spec("t0", "float", "sim time of the first sample", "s", 0, 1e9, default=0.0),
+        Spec("wait_for_clock_nodes", "int", "hold sim time at t0 until this many other nodes "
+             "subscribe to /clock (0: start at once)", "-", 0, 1000, default=0),
+        Spec("wait_for_clock_timeout_s", "float", "longest wall-time hold for those nodes; "
+             "then sim time starts anyway, with a warning", "s", 0, 3600, default=10.0),
     ]
 }  # fmt: skip
 NODE_DYNAMIC = (
@@ -213,6 +217,7 @@ class Simulator(Node):
         self.last_clock_ns: int | None = None
         self.flutter_cache: dict = {}
         self.resync_reported = 0
+        self.holding: str | None = None  # why sim time has not started yet
 
         tq = qos.TELEMETRY
         self.pub_js = self.create_publisher(JointState, "/wing/joint_states", tq)
@@ -290,8 +295,48 @@ class Simulator(Node):
             self.get_logger().fatal(self.crashed)
             self.context.try_shutdown()
 
+    def _clock_followers(self) -> int:
+        """Other nodes with a /clock subscription that this node's /clock publisher matched."""
+        names = {
+            (i.node_namespace, i.node_name)
+            for i in self.get_subscriptions_info_by_topic("/clock")
+            if (i.node_namespace, i.node_name) != (self.get_namespace(), self.get_name())
+        }
+        return min(len(names), self.pub_clock.get_subscription_count())
+
+    def _hold_for_followers(self) -> None:
+        """Keep sim time at t0 (``/clock`` re-sent every 0.1 s) until ``wait_for_clock_nodes``
+        followers are matched, so that none of them starts late and misses the first seconds
+        (a scheduled event in the past is skipped); at most ``wait_for_clock_timeout_s``."""
+        want = self.cfg["wait_for_clock_nodes"]
+        if not want or self.pub_clock is None:
+            return
+        self.holding = f"waiting for {want} node(s) on /clock"
+        end = time.monotonic() + self.cfg["wait_for_clock_timeout_s"]
+        have = 0
+        while not self.halt.is_set() and time.monotonic() < end:
+            have = self._clock_followers()
+            if have >= want:
+                break
+            self._publish_clock(self.t0_ns, force=True)
+            self.halt.wait(0.1)
+        else:
+            if not self.halt.is_set():
+                self.get_logger().warning(
+                    f"sim time starts with {have} of {want} node(s) on /clock after "
+                    f"{self.cfg['wait_for_clock_timeout_s']:g} s"
+                )
+        # the followers' side of the match, and their first /clock at t0
+        for _ in range(3):
+            self._publish_clock(self.t0_ns, force=True)
+            self.halt.wait(0.1)
+        self.holding = None
+        with self.lock:
+            self.resync = True
+
     def _loop(self):
         self._publish_sample(self.t0_ns, self.st.outputs())
+        self._hold_for_followers()
         anchor_wall, anchor_k, frozen_sent = 0.0, 0, 0.0
         while not self.halt.is_set():
             with self.lock:
@@ -555,8 +600,11 @@ class Simulator(Node):
             k, stopped, n = self.k, self.stopped, dict(self.n)
             pending, wing = len(self.pending), self.wing
         st = DiagnosticStatus(name="simulator: integration", hardware_id="aeroelastic_ros")
+        holding = self.holding
         if stopped:
             st.level, st.message = DiagnosticStatus.ERROR, f"stopped: {stopped}"
+        elif holding:
+            st.level, st.message = DiagnosticStatus.OK, holding
         elif n["resyncs"] > self.resync_reported:
             st.level, st.message = DiagnosticStatus.WARN, "falling behind real time (re-anchored)"
             self.resync_reported = n["resyncs"]
@@ -572,7 +620,7 @@ class Simulator(Node):
             "events_refused": n["refused"],
             "events_pending": pending,
             "resets": n["resets"],
-            "state": "stopped" if stopped else "running",
+            "state": "stopped" if stopped else "holding" if holding else "running",
             "rate_factor": f"{self.cfg['rate_factor']:g}",
             "dt_s": f"{self.dt:g}",
             "V": f"{wing.V:.9g}",
