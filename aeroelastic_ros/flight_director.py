@@ -153,7 +153,14 @@ class Director:
             parameters=[_double("demand_amplitude", amplitude), _double("demand_tau_p", tau_p)]
         )
         self._call(self.set_inj, req)
-        res = self._call(self.fire, Trigger.Request())
+        end = time.monotonic() + 20.0
+        while True:
+            res = self._call(self.fire, Trigger.Request())
+            # an injector that has not heard /clock yet (DDS matching after a start or restart
+            # under load) is asked again; any other refusal ends the flight
+            if res.success or "/clock" not in res.message or time.monotonic() > end:
+                break
+            time.sleep(0.2)
         if not res.success:
             raise RuntimeError(f"injector refused to fire: {res.message}")
         with self.lock:

@@ -65,27 +65,8 @@ BAD_VALUE = {  # node -> (key, value written in the file)
     "launcher": ("speed_m_s", ".inf"),
 }
 WING_NODES = ("simulator",)  # the nodes that read the wing parameters of '/**'
-CONFIG_KNOWN = {
-    ("simulator", "unknown node key"): "refused, but without the file:line (rerun_bridge's "
-    "file_line() does it), simulator.py:196",
-    ("pulse_injector", "unknown node key"): "unknown keys of the node's own section are ignored "
-    "(rclpy drops undeclared overrides); pulse_injector.py:206 should refuse them",
-    ("recorder", "unknown node key"): "unknown keys of the node's own section are ignored "
-    "(rclpy drops undeclared overrides); recorder.py:72 should refuse them",
-    ("flutter_monitor", "unknown node key"): "unknown keys of the node's own section are ignored "
-    "(rclpy drops undeclared overrides); flutter_monitor.py:181 should refuse them",
-    ("simulator", "unknown wing key"): "reports 'missing parameter' for the misspelt key's "
-    "neighbour instead of the unknown key, no line (ros_params.declare_wing drops keys not in "
-    "SPECS, ros_params.py:96)",
-    ("simulator", "broken"): "rclpy.init outside the try: RCLError traceback, exit 1 "
-    "(simulator.py:590)",
-}
-_MON = (
-    "load-dependent: flutter_monitor prints its one-line error but sometimes has not exited "
-    "20 s later (3 of 4 runs on the loaded host, since the sweep instrument eb86b42)"
-)
-FLAKY = {("flutter_monitor", "broken"), ("flutter_monitor", "bad value")}  # non-strict xfails
-CONFIG_KNOWN.update({("flutter_monitor", "broken"): _MON, ("flutter_monitor", "bad value"): _MON})
+CONFIG_KNOWN: dict = {}  # (node, kind) -> why it is a known defect (an xfail)
+FLAKY: set = set()  # non-strict xfails among CONFIG_KNOWN
 LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # the launcher reads the wing first
 
 
@@ -120,7 +101,7 @@ def _command(node: str, path: Path, tmp: Path) -> list[str]:
 _RUNS: dict = {}
 
 
-def run_all(tmp: Path, env: dict, timeout: float = 40.0) -> dict:
+def run_all(tmp: Path, env: dict, timeout: float = 90.0) -> dict:
     """Run every config case, four at a time; {(node, kind): (rc, out, err, key, line, dir)}.
     A process still running after ``timeout`` s accepted its file: SIGINT (the launcher stops
     its children), then SIGKILL; its rc is 'running'."""
@@ -131,7 +112,9 @@ def run_all(tmp: Path, env: dict, timeout: float = 40.0) -> dict:
         node, kind = param.values
         if not any(m.name == "skip" for m in param.marks):
             todo.append((node, kind))
-    todo.sort(key=lambda c: c in CONFIG_KNOWN)  # those that may run to the timeout together
+    # Those that may run to the timeout together. Every case should exit at once: the timeout
+    # only covers slow imports of four Pythons at a time on a loaded 2-core machine.
+    todo.sort(key=lambda c: c in CONFIG_KNOWN)
     for i in range(0, len(todo), 4):  # four at a time on this 2-core machine
         procs = {}
         for node, kind in todo[i : i + 4]:

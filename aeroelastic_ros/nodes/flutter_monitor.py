@@ -52,6 +52,7 @@ from ..model.phase_space import (  # noqa: E402
     PhaseSpaceMonitor,
 )
 from ..model.sweep import SweepTracker, sweep_step, worker_init  # noqa: E402
+from . import runner  # noqa: E402
 
 NODE_NAME = "flutter_monitor"
 STATUS_NAME = "flutter_monitor: phase space"
@@ -231,6 +232,9 @@ def _make_node_class():
             for name, (default, desc, lo, hi) in NODE_PARAMS.items():
                 ro = name in READ_ONLY
                 self.declare_parameter(name, default, descriptor(name, desc, lo, hi, ro))
+            refusal = runner.unknown_keys(self, self._parameters)
+            if refusal:
+                raise ValueError(refusal)
             self._params = monitor_params(self._values())  # ValueError: bad combination
             self._period_guess: float | None = None
             self.mon = PhaseSpaceMonitor(self._params)
@@ -532,17 +536,16 @@ def main(argv=None) -> int:
     """Console entry point: ``flutter_monitor [--ros-args -p name:=value ...]``."""
     import rclpy
     from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    try:
-        rclpy.init(args=argv)
-    except Exception as e:  # rcl refuses the command line or the parameter file
-        print(f"{NODE_NAME}: error: {' '.join(str(e).split())}", file=sys.stderr)
+    if not runner.init(NODE_NAME, argv):
         return 2
+    executor = SingleThreadedExecutor()  # before the node: see pulse_injector.main
     node = None
     try:
         node = _make_node_class()()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except (ValueError, TypeError, ParameterException) as e:
         print(f"{NODE_NAME}: error: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
@@ -554,6 +557,7 @@ def main(argv=None) -> int:
         if rclpy.ok():
             raise
     finally:
+        executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

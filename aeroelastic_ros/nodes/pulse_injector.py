@@ -18,6 +18,7 @@ import uuid
 from dataclasses import dataclass
 
 from .. import events
+from . import runner
 
 KINDS = events.KINDS
 MIN_PERIOD_S = 0.05  # the simulator's default rate limit is 20 events/s
@@ -206,6 +207,9 @@ def _make_node_class():
         def __init__(self):
             super().__init__("pulse_injector")
             self._declare()
+            refusal = runner.unknown_keys(self, self._parameters)
+            if refusal:
+                raise ConfigError(refusal)
             try:
                 self._plan = check_params(self._values())
             except ConfigError as e:
@@ -430,23 +434,25 @@ def _make_node_class():
 def main(argv=None) -> int:
     """Console entry point: ``pulse_injector --ros-args --params-file config/default.yaml``."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    try:
-        rclpy.init(args=argv)
-    except Exception as e:  # rcl refuses the command line or the parameter file
-        print(f"pulse_injector: error: {_one_line(e)}", file=sys.stderr)
+    if not runner.init("pulse_injector", argv):
         return 2
+    # before the node: a SIGINT inside rclpy.spin's executor construction leaves a half-built
+    # executor whose __del__ prints a traceback (rclpy 7.1)
+    executor = SingleThreadedExecutor()
     node = None
     try:
         node = _make_node_class()()
-        rclpy.spin(node)
+        executor.add_node(node)
+        executor.spin()
     except ConfigError as e:
         print(f"pulse_injector: error: {_one_line(e)}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -25,6 +25,7 @@ from rclpy.task import Future
 from aeroelastic_ros.bag import definitions
 from aeroelastic_ros.bag.qos import subscription_qos
 from aeroelastic_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from aeroelastic_ros.nodes import runner
 
 # docs/interfaces.md, every topic except /clock.
 DEFAULT_TOPICS = [
@@ -105,6 +106,9 @@ class Recorder(Node):
             )
         except ParameterException as exc:
             raise ConfigError(f"bad parameter: {exc}") from None
+        refusal = runner.unknown_keys(self, self._parameters)
+        if refusal:
+            raise ConfigError(refusal)
         try:
             self._regex = re.compile(regex) if regex else None
         except re.error as exc:
@@ -275,10 +279,7 @@ def main(args=None) -> int:
     signal.signal(signal.SIGTERM, request_stop)
     # A file-size limit then fails writes like a full disk instead of killing the process.
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # rcl's RCLError for unparsable --ros-args
-        print(f"recorder: bad ROS arguments: {exc}".splitlines()[0], file=sys.stderr, flush=True)
+    if not runner.init("recorder", args, signal_handler_options=SignalHandlerOptions.NO):
         return 2
     try:
         try:

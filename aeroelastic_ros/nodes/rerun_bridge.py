@@ -13,7 +13,6 @@ phase portrait; 0 = the whole run).
 
 from __future__ import annotations
 
-import re
 import sys
 
 import rclpy
@@ -31,11 +30,11 @@ from rclpy.qos import (
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ..model.params import SPECS, Spec
+from ..model.params import Spec
 from ..viz.blueprint import make_blueprint
 from ..viz.collector import Collector
 from ..viz.sinks import MODES, close_sink, open_sink
-from . import ros_params
+from . import ros_params, runner
 
 # SensorDataQoS policies (best effort, volatile) with room for ~1 s of 1 kHz samples.
 TELEMETRY_QOS = QoSProfile(
@@ -85,48 +84,15 @@ NODE_SPECS: dict[str, Spec] = {
 }  # fmt: skip
 
 
-def file_line(key: str, argv) -> str:
-    """' (FILE:LINE)' of ``key`` in a ``--params-file`` of the command line, or ''."""
-    args = list(sys.argv if argv is None else argv)
-    for i, a in enumerate(args[:-1]):
-        if a == "--params-file":
-            try:
-                with open(args[i + 1]) as f:
-                    for n, line in enumerate(f, 1):
-                        if re.match(rf"\s*{re.escape(key)}\s*:", line):
-                            return f" ({args[i + 1]}:{n})"
-            except OSError:
-                pass
-    return ""
-
-
-def rcl_error_text(e: Exception) -> str:
-    """rcl's complaint in one line, with the offending line of a params file quoted."""
-    text = " ".join(str(e).split())
-    m = re.search(r"--params-file (\S+)'.*near line (\d+)", text)
-    if m:
-        try:
-            with open(m.group(1)) as f:
-                line = f.read().splitlines()[int(m.group(2)) - 1].strip()
-            text += f" [line {m.group(2)}: {line}]"
-        except (OSError, IndexError):
-            pass
-    return text
-
-
 class RerunBridge(Node):
     """Thin shell: ROS callbacks feed a Collector, a timer flushes it to the recording."""
 
     def __init__(self, argv=None):
         super().__init__("rerun_bridge")
         p = ros_params.declare_specs(self, NODE_SPECS)
-        # the wing's keys reach every node from the '/**' section of a shared file: not ours
-        unknown = [k for k in ros_params.unknown_overrides(self) if k not in SPECS]
-        if unknown:
-            raise ValueError(
-                f"unknown parameter '{unknown[0]}'{file_line(unknown[0], argv)} for "
-                f"rerun_bridge: allowed {', '.join(sorted(NODE_SPECS))}"
-            )
+        refusal = runner.unknown_keys(self, NODE_SPECS, argv)
+        if refusal:
+            raise ValueError(refusal)
         self.collector = Collector(
             phase_stride=p["phase_stride"], color_by=p["color_by"], color_span_s=p["color_span_s"]
         )
@@ -181,10 +147,7 @@ class RerunBridge(Node):
 def main(args=None) -> int:
     """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0); bad input exits 2
     with one line on stderr."""
-    try:
-        rclpy.init(args=args)
-    except Exception as e:  # rcl refuses the command line or a parameter file
-        print(f"rerun_bridge: error: {rcl_error_text(e)}", file=sys.stderr)
+    if not runner.init("rerun_bridge", args):
         return 2
     node = executor = None
     try:
@@ -203,6 +166,11 @@ def main(args=None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a signal landing inside rclpy's take after the context is shut down (pybind11 then
+        # reports "Unable to convert call argument"): a stop like any other, a bug otherwise
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.close()

@@ -44,7 +44,7 @@ from ..model.flutter import flutter
 from ..model.params import SPECS, Spec, Wing
 from ..model.statespace import OUTPUTS, build
 from ..model.stepping import Stepper
-from . import qos, ros_params
+from . import qos, ros_params, runner
 
 CONFIG_SCHEMA = "aeroelastic_ros/config@1"
 NODE_SPECS: dict[str, Spec] = {
@@ -82,7 +82,11 @@ NODE_DYNAMIC = (
 )
 _I = {name: OUTPUTS.index(name) for name in OUTPUTS}
 _FREE_RUN_BATCH = 50  # samples per lock-free check of the flags in free-run
-_MAX_BEHIND_S = 1.0  # wall seconds behind schedule after which pacing re-anchors
+# Wall seconds behind schedule after which pacing re-anchors (sim time then lags wall time; no
+# sample is skipped). It bounds a catch-up burst to 250 samples at 1 kHz, a quarter of the
+# telemetry publishers' keep_last 1000: a reliable writer drops its oldest unacknowledged sample
+# when a burst fills its history (soak B in docs/robustness.md lost 202 with 1000-sample bursts).
+_MAX_BEHIND_S = 0.25
 
 
 _TELEMETRY_OUT = tuple(
@@ -191,14 +195,11 @@ class Simulator(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__("simulator", **node_kwargs)
+        refusal = runner.unknown_keys(self, {*SPECS, *NODE_SPECS})  # a typo, before the wing
+        if refusal:
+            raise ValueError(refusal)
         self.wing: Wing = ros_params.declare_wing(self)
         self.cfg = ros_params.declare_specs(self, NODE_SPECS, NODE_DYNAMIC)
-        unknown = ros_params.unknown_overrides(self)
-        if unknown:
-            allowed = ", ".join(sorted(set(self.wing.values) | set(NODE_SPECS)))
-            raise ValueError(
-                f"unknown parameter '{unknown[0]}' for the simulator: allowed {allowed}"
-            )
         self.dt_ns = round(self.cfg["dt"] * 1e9)
         self.dt = self.dt_ns / 1e9
         self.t0_ns = round(self.cfg["t0"] * 1e9)
@@ -327,7 +328,7 @@ class Simulator(Node):
                     f"{self.cfg['wait_for_clock_timeout_s']:g} s"
                 )
         # the followers' side of the match, and their first /clock at t0
-        for _ in range(3):
+        for _ in range(5):
             self._publish_clock(self.t0_ns, force=True)
             self.halt.wait(0.1)
         self.holding = None
@@ -635,7 +636,8 @@ class Simulator(Node):
 
 def main(args=None) -> int:
     """Console script ``simulator``: run until SIGINT/SIGTERM (exit 0); bad parameters exit 2."""
-    rclpy.init(args=args)
+    if not runner.init("simulator", args):
+        return 2
     node = None
     try:
         try:

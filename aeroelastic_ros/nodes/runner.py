@@ -1,0 +1,68 @@
+"""What every node's ``main()`` shares: rcl's refusal of the command line, and unknown keys,
+each turned into one line naming the file and line."""
+
+from __future__ import annotations
+
+import re
+import sys
+
+
+def file_line(key: str, argv=None) -> str:
+    """' (FILE:LINE)' of ``key`` in a ``--params-file`` of the command line, or ''."""
+    args = list(sys.argv if argv is None else argv)
+    for i, a in enumerate(args[:-1]):
+        if a == "--params-file":
+            try:
+                with open(args[i + 1]) as f:
+                    for n, line in enumerate(f, 1):
+                        if re.match(rf"\s*{re.escape(key)}\s*:", line):
+                            return f" ({args[i + 1]}:{n})"
+            except OSError:
+                pass
+    return ""
+
+
+def rcl_error_text(e: Exception) -> str:
+    """rcl's complaint in one line, with the offending line of a params file quoted."""
+    text = " ".join(str(e).split())
+    m = re.search(r"--params-file (\S+)'.*near line (\d+)", text)
+    if m:
+        try:
+            with open(m.group(1)) as f:
+                line = f.read().splitlines()[int(m.group(2)) - 1].strip()
+            text += f" [line {m.group(2)}: {line}]"
+        except (OSError, IndexError):
+            pass
+    return text
+
+
+def init(prog: str, args=None, **kwargs) -> bool:
+    """``rclpy.init``; False (one line on stderr) when rcl refuses the arguments or a file."""
+    import rclpy
+
+    try:
+        rclpy.init(args=args, **kwargs)
+    except Exception as e:  # RCLError: unparsable --ros-args or YAML
+        print(f"{prog}: error: {rcl_error_text(e)}", file=sys.stderr, flush=True)
+        return False
+    return True
+
+
+def unknown_keys(node, allowed, argv=None) -> str | None:
+    """The one-line refusal of the first start-up parameter that ``node`` does not know (the
+    wing's keys, which reach every node from a shared ``/**`` section, aside), or None."""
+    from ..model.params import SPECS
+    from .ros_params import startup_overrides
+
+    unknown = sorted(
+        k
+        for k in startup_overrides(node)
+        if k not in SPECS and k not in allowed and not node.has_parameter(k)
+    )
+    if not unknown:
+        return None
+    key = unknown[0]
+    return (
+        f"unknown parameter '{key}'{file_line(key, argv)} for {node.get_name()}: "
+        f"allowed {', '.join(sorted(allowed))}"
+    )
