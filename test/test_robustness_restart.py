@@ -84,11 +84,8 @@ def test_restarted_simulator_is_picked_up_without_restarting_the_others(tmp_path
         for n, p in others.items():
             try:
                 codes[n] = p.stop(timeout=30)
-            except AssertionError:  # ignored SIGINT and was killed: a reported, load-dependent
-                codes[n] = "hung"  # flutter_monitor hang (docs/robustness.md, Results)
-    hung = [n for n, c in codes.items() if c == "hung"]
-    assert hung in ([], ["flutter_monitor"]), codes
-    codes = {n: c for n, c in codes.items() if n not in hung}
+            except AssertionError:  # ignored SIGINT for 30 s and was killed
+                codes[n] = "hung"
     assert codes == dict.fromkeys(codes, 0), {n: others[n].err[-800:] for n in codes}
     configs, js = 0, []
     with open(bag, "rb") as f:
