@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
+FASTDDS_LOCALHOST = Path(__file__).with_name("fastdds_localhost.xml")  # UDP on 127.0.0.1 only
 OWN_CLOCK = {"simulator"}  # publishes /clock, so it runs on wall time
 CLEAN = {0, -signal.SIGINT, 128 + signal.SIGINT}  # a child that honoured SIGINT
 
@@ -68,9 +69,12 @@ def hold_args(followers: int, timeout: float) -> list[str]:
 
 
 def child_env(env=None, domain: int | None = None) -> dict:
-    """The children's environment: loopback discovery unless set, unbuffered Python output."""
+    """The children's environment: loopback discovery unless set (and then Fast DDS's sockets on
+    loopback too, unless a profiles file is set), unbuffered Python output."""
     env = dict(os.environ if env is None else env)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST":  # the sockets too, not only discovery
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_LOCALHOST))
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
     if domain is not None:

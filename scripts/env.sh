@@ -18,6 +18,10 @@ export PATH="$_venv/bin:$PATH"
 export AMENT_PREFIX_PATH="$_venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 # Everything stays on this host unless the user says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# LOCALHOST limits discovery only; this profile binds Fast DDS's UDP sockets to 127.0.0.1 too.
+if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = LOCALHOST ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_root/aeroelastic_ros/fastdds_localhost.xml}"
+fi
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Small dense matrices: one BLAS thread is fastest, and threads fight the 1 kHz loops.
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"

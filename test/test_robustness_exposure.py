@@ -279,3 +279,39 @@ def test_bridge_in_serve_mode_listens_on_loopback_only(tmp_path, ros_env):
     assert rc == 0 and "Traceback" not in bridge.err, bridge.err[-2000:]
     with socket.socket() as s:  # the server went with the bridge
         assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
+def _dds_ports(domain: int) -> range:
+    """The RTPS well-known ports of a domain: PB + DG·domain + [0, 250) (PB 7400, DG 250)."""
+    return range(7400 + 250 * domain, 7400 + 250 * domain + 250)
+
+
+def test_launched_nodes_bind_their_dds_ports_on_loopback_only(tmp_path, ros_env):
+    """With LOCALHOST, the launcher gives its children the Fast DDS profile that whitelists
+    127.0.0.1: every socket on the domain's RTPS ports is bound there (Fast DDS's defaults
+    bind 0.0.0.0 and each interface)."""
+    from aeroelastic_ros import launcher
+
+    env = {k: v for k, v in ros_env.items() if k != "FASTRTPS_DEFAULT_PROFILES_FILE"}
+    out = tmp_path / "launch.log"
+    f = open(out, "w")
+    launch = launcher.start_nodes(ROOT / "config" / "default.yaml", ["simulator"], env=env,
+                                  output=f, ready_timeout=0)  # fmt: skip
+    try:
+        (proc,) = launch.procs.values()
+        environ = Path(f"/proc/{proc.pid}/environ").read_bytes().split(b"\0")
+        assert f"FASTRTPS_DEFAULT_PROFILES_FILE={launcher.FASTDDS_LOCALHOST}".encode() in environ
+        ports = _dds_ports(int(env["ROS_DOMAIN_ID"]))
+
+        def bound():
+            if proc.poll() is not None:
+                raise AssertionError(out.read_text()[-2000:])
+            s = [x for x in sockets_of(proc.pid) if x[0].startswith("udp") and x[2] in ports]
+            return s if len(s) >= 2 else None  # participant's metatraffic and user unicast
+
+        time.sleep(2.0)  # every participant of the node up
+        udp = wait_for(bound, 40, "the simulator's DDS sockets")
+        assert all(addr == "127.0.0.1" for _, addr, _ in udp), udp
+    finally:
+        launch.stop()
+        f.close()
