@@ -112,6 +112,8 @@ def test_install_layout(ws):
         share / "ament_index" / "resource_index" / "packages" / PKG,
     ):
         assert f.is_file(), f
+    # the Fast DDS loopback profile beside the installed launcher (package data)
+    assert list(prefix.glob(f"lib/python3*/site-packages/{PKG}/fastdds_localhost.xml")), prefix
 
 
 def test_setup_sh_puts_the_install_tree_first(ws):
