@@ -380,7 +380,8 @@ def test_without_sim_time_events_go_out_without_t_start(injector, probe):
     at its next step, so none carries t_start."""
     from std_srvs.srv import Trigger
 
-    injector(_params(**_schedule(("gust_sharp", 0.2, 0.5, 1.0, 1.0))), sim_time=False)
+    # 2 s after its start: time for the probe to match the new publisher (volatile events)
+    injector(_params(**_schedule(("gust_sharp", 2.0, 0.5, 1.0, 1.0))), sim_time=False)
     assert wait_for(lambda: len(probe.received()) == 1)
     fire = probe.node.create_client(Trigger, "/pulse_injector/fire")
     assert fire.wait_for_service(timeout_sec=10.0)

@@ -93,7 +93,11 @@ def test_spacing_reproduced(round_trip, record_property):
     for k, v in stats.items():
         record_property(k, round(v, 3))
     print(stats)
-    assert stats["replay_p99_ms"] <= 2.0 + stats["recording_p99_ms"], stats
+    # Half the 0.5 ms period at the median: a replay that ignored the recorded times would be
+    # off by the whole period. The tail only against gross stalls: on a loaded 2-core machine
+    # p99 reached 3.2 ms (quiet: well under 1 ms); replay timing proper belongs to bench/.
+    assert stats["replay_p50_ms"] <= 0.25, stats
+    assert stats["replay_p99_ms"] <= 10.0 + stats["recording_p99_ms"], stats
     span_a = (a[-1].log_time - a[0].log_time) / 1e9
     span_b = (b[-1].log_time - b[0].log_time) / 1e9
     assert abs(span_b - span_a) < 0.05 * span_a + 0.05, (span_a, span_b)

@@ -139,6 +139,11 @@ class Probe:
 
         if self._pub_events is None:
             self._pub_events = self.node.create_publisher(String, "/wing/events", qos.EVENTS)
+            # events are volatile: one published before the simulator's subscription matched
+            # this new publisher is lost (seen under load), so give the match up to 10 s
+            end = time.monotonic() + 10.0
+            while self._pub_events.get_subscription_count() == 0 and time.monotonic() < end:
+                time.sleep(0.02)
         self._pub_events.publish(String(data=text))
 
     def event(self, **fields):
