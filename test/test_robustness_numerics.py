@@ -141,7 +141,10 @@ def test_no_nan_on_any_topic_or_in_the_bag(case, ros, tmp_path, ros_env):
         wait_for(lambda: pr.statuses("simulator: integration") or sim.poll() is not None, 60,
                  "simulator")  # fmt: skip
         assert sim.poll() is None, sim.err[-2000:]
-        wait_for(lambda: "recording /wing/aero_load" in rec.err, 30, "the recorder subscribed")
+        telemetry = ("joint_states", "phase", "load_factor", "aero_load")
+        wait_for(lambda: all(f"recording /wing/{t} " in rec.err for t in telemetry), 30,
+                 "the recorder subscribed to the telemetry")  # fmt: skip
+        time.sleep(0.5)  # and its subscriptions matched: a kick grows to the limit in ~1 s
         pr.event(id="kick", kind="blast", amplitude=0.01, tau_p=15.0)
 
         def stopped_or_long():
