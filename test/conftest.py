@@ -7,7 +7,11 @@ import zlib
 import pytest
 
 # A private domain per pytest process: tests of other sessions on this host never see ours.
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 220))
+# Only 1-101: a higher domain's RTPS ports (7400 + 250·d + ...) lie in Linux's ephemeral range
+# (32768-60999), where any socket of any process can already hold them, and discovery then
+# fails at random (the ROS 2 docs' advice; seen here as a monitor that lost its stream).
+DOMAINS = 101
+os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % DOMAINS))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
@@ -24,8 +28,8 @@ _BASE_DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
 def _module_domain(request):
     """Each test module on its own DDS domain (derived from the session's), so a late message or
     a slow-to-die process of one module never reaches the next."""
-    offset = zlib.crc32(request.module.__name__.encode()) % 219
-    os.environ["ROS_DOMAIN_ID"] = str(1 + (_BASE_DOMAIN - 1 + offset) % 220)
+    offset = zlib.crc32(request.module.__name__.encode()) % (DOMAINS - 1)
+    os.environ["ROS_DOMAIN_ID"] = str(1 + (_BASE_DOMAIN - 1 + offset) % DOMAINS)
     yield
     os.environ["ROS_DOMAIN_ID"] = str(_BASE_DOMAIN)
 

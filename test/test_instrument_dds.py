@@ -196,6 +196,10 @@ def test_the_sweep_over_dds_predicts_the_flutter_speed_before_it_ends(nodes, con
     U_F = flutter(wing).U_F_m_s
     wait_for(lambda: director.get("config") and director.get("clock"), 30.0, "the simulator")
     wait_for(lambda: director.get("diag"), 30.0, "the monitor's diagnostics")
+    # the monitor has matched the simulator (its latched config and the phase stream): a monitor
+    # still discovering it when the sweep starts missed the first test point (seen under load)
+    wait_for(lambda: int(director.get("diag").get("samples", 0)) > 200, 30.0,
+             "the monitor fed by the simulator")  # fmt: skip
     graph = director.node.get_subscriptions_info_by_topic
     for topic, n in (
         ("/wing/events", 2),

@@ -216,8 +216,11 @@ _RESULTS: dict[str, dict] = {}
 
 def _run_driver(name: str, jobs: list, tmp: Path, env: dict, stall_s: float = 60.0) -> list:
     """Results of ``jobs`` for node ``name``; a driver that makes no progress for ``stall_s`` s
-    is killed, its current case recorded as 'hung', and a new driver goes on from the next."""
+    is killed and a new one tries its current case once more (about one run in five, one case
+    of the hundreds that each driver runs in one process stalls inside rclpy's shutdown with the
+    GIL held); a case that stalls twice is recorded as 'hung'."""
     results: list = []
+    retried: set[int] = set()
     while len(results) < len(jobs):
         start = len(results)
         jobs_path = tmp / f"{name}.{start}.jobs.json"
@@ -237,7 +240,10 @@ def _run_driver(name: str, jobs: list, tmp: Path, env: dict, stall_s: float = 60
         lines = out_path.read_text().splitlines() if out_path.exists() else []
         results += [json.loads(ln) for ln in lines]
         if len(results) < len(jobs):
-            results.append({"rc": "hung", "log": f"no result within {stall_s} s"})
+            if len(results) not in retried:
+                retried.add(len(results))
+                continue
+            results.append({"rc": "hung", "log": f"no result within {stall_s} s, twice"})
     return results
 
 

@@ -540,10 +540,10 @@ def main(argv=None) -> int:
 
     if not runner.init(NODE_NAME, argv):
         return 2
-    executor = SingleThreadedExecutor()  # before the node: see pulse_injector.main
-    node = None
+    node = executor = None
     try:
         node = _make_node_class()()
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (ValueError, TypeError, ParameterException) as e:
@@ -557,7 +557,8 @@ def main(argv=None) -> int:
         if rclpy.ok():
             raise
     finally:
-        executor.shutdown(timeout_sec=1.0)
+        if executor is not None and hasattr(executor, "_sigint_gc"):  # not half-built by SIGINT
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

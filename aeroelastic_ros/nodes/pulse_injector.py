@@ -438,12 +438,10 @@ def main(argv=None) -> int:
 
     if not runner.init("pulse_injector", argv):
         return 2
-    # before the node: a SIGINT inside rclpy.spin's executor construction leaves a half-built
-    # executor whose __del__ prints a traceback (rclpy 7.1)
-    executor = SingleThreadedExecutor()
-    node = None
+    node = executor = None
     try:
         node = _make_node_class()()
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except ConfigError as e:
@@ -452,7 +450,8 @@ def main(argv=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown(timeout_sec=1.0)
+        if executor is not None and hasattr(executor, "_sigint_gc"):  # not half-built by SIGINT
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
