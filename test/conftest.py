@@ -7,9 +7,9 @@ import zlib
 import pytest
 
 # A private domain per pytest process: tests of other sessions on this host never see ours.
-# Only 1-101: a higher domain's RTPS ports (7400 + 250·d + ...) lie in Linux's ephemeral range
-# (32768-60999), where any socket of any process can already hold them, and discovery then
-# fails at random (the ROS 2 docs' advice; seen here as a monitor that lost its stream).
+# Only 1-101: the RTPS ports (7400 + 250·d + ...) of domains 102-214 lie in Linux's ephemeral
+# range (32768-60999), where any socket of any process may already hold them (the ROS 2 docs'
+# advice); the benchmarks use 215-232, above that range.
 DOMAINS = 101
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % DOMAINS))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
