@@ -12,7 +12,8 @@ Every figure has a baseline measured in the same run on the same machine:
 * memory: RSS of each node at start and after a while (``BENCH_MEMORY_S``, default 600 s).
 
 Receive times are CLOCK_MONOTONIC in the receiving process. Each experiment runs in a private
-ROS domain (215-232, not the tests' 1-100) on loopback; every process started is stopped.
+ROS domain (215-231, not the tests' 1-101 nor the soak's 232) on loopback; every process
+started is stopped.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def _fifo_ok() -> bool:
 
 
 def _domain(i: int = 0) -> int:
-    return 215 + (os.getpid() + i) % 18  # 215-232: valid, clear of the tests' 1-100
+    return 215 + (os.getpid() + i) % 17  # 215-231: clear of the tests' 1-101 and the soak's 232
 
 
 def cpu_s(pid: int) -> float:

@@ -4,9 +4,9 @@
 
 Runs simulator (config/default.yaml, dt 1 ms, rate 1, a 0.02 blast every 5 s from the injector),
 pulse_injector, flutter_monitor, recorder and rerun_bridge (save mode) as their installed
-executables on loopback, in a private ROS domain (``--domain``, default 215: like
-bench/nodes.py, clear of the tests' 1-101, with its RTPS ports above Linux's ephemeral range,
-which 214 still reaches). Measures:
+executables on loopback, in a private ROS domain (``--domain``, default 232: clear of the
+tests' 1-101 and of bench/nodes.py's 215-231, with its RTPS ports above Linux's ephemeral
+range, which 214 still reaches). Measures:
 
 * lost messages: the recorder's bag must hold every sample of the four telemetry topics
   (stamps on the k*dt grid without a gap from first to last), and a reliable probe subscriber
@@ -202,7 +202,7 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bench.soak", description=__doc__.split("\n")[0])
     ap.add_argument("--minutes", type=float, default=10.0)
-    ap.add_argument("--domain", type=int, default=215)
+    ap.add_argument("--domain", type=int, default=232)
     ap.add_argument("--out", default=None, help="write the result JSON here")
     ap.add_argument("--keep", action="store_true", help="keep the work folder (bag, logs)")
     a = ap.parse_args(argv)
