@@ -13,7 +13,7 @@ from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-import aeroelastic_ros
+from aeroelastic_ros.launcher import FASTDDS_LOCALHOST
 from launch import LaunchDescription
 
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
@@ -28,8 +28,7 @@ def generate_launch_description():
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery),
     ]
     if discovery == "LOCALHOST":  # Fast DDS's sockets on 127.0.0.1 too (docs/security.md)
-        profile = os.path.join(os.path.dirname(aeroelastic_ros.__file__), "fastdds_localhost.xml")
-        profile = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", profile)
+        profile = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_LOCALHOST))
         actions.append(SetEnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE", profile))
     for name in NODES:
         if name == "simulator":  # sim time holds at 0 until the other nodes hear /clock

@@ -52,13 +52,9 @@ def unknown_keys(node, allowed, argv=None) -> str | None:
     """The one-line refusal of the first start-up parameter that ``node`` does not know (the
     wing's keys, which reach every node from a shared ``/**`` section, aside), or None."""
     from ..model.params import SPECS
-    from .ros_params import startup_overrides
+    from .ros_params import unknown_overrides
 
-    unknown = sorted(
-        k
-        for k in startup_overrides(node)
-        if k not in SPECS and k not in allowed and not node.has_parameter(k)
-    )
+    unknown = [k for k in unknown_overrides(node) if k not in SPECS and k not in allowed]
     if not unknown:
         return None
     key = unknown[0]
