@@ -26,11 +26,11 @@ setup(
     entry_points={
         "console_scripts": [
             "aeroelastic-ros = aeroelastic_ros.cli:main",
-            "simulator = aeroelastic_ros.nodes.simulator:main",
-            "pulse_injector = aeroelastic_ros.nodes.pulse_injector:main",
-            "flutter_monitor = aeroelastic_ros.nodes.flutter_monitor:main",
-            "recorder = aeroelastic_ros.nodes.recorder:main",
-            "rerun_bridge = aeroelastic_ros.nodes.rerun_bridge:main",
+            "simulator = aeroelastic_ros.nodes.entry:simulator",
+            "pulse_injector = aeroelastic_ros.nodes.entry:pulse_injector",
+            "flutter_monitor = aeroelastic_ros.nodes.entry:flutter_monitor",
+            "recorder = aeroelastic_ros.nodes.entry:recorder",
+            "rerun_bridge = aeroelastic_ros.nodes.entry:rerun_bridge",
         ],
     },
 )

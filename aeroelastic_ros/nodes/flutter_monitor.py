@@ -536,32 +536,26 @@ def main(argv=None) -> int:
     """Console entry point: ``flutter_monitor [--ros-args -p name:=value ...]``."""
     import rclpy
     from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
-    if not runner.init(NODE_NAME, argv):
-        return 2
-    node = executor = None
-    try:
-        node = _make_node_class()()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (ValueError, TypeError, ParameterException) as e:
-        print(f"{NODE_NAME}: error: {str(e).splitlines()[0]}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # SIGINT landing inside rclpy's take (pybind11 then reports "Unable to convert call
-        # argument"): a stop like any other once the context is shut down, a bug otherwise
-        if rclpy.ok():
-            raise
-    finally:
-        if executor is not None and hasattr(executor, "_sigint_gc"):  # not half-built by SIGINT
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with runner.stop_on_signals() as stop:
+        if not runner.init(NODE_NAME, argv):
+            return 2
+        node = executor = None
+        try:
+            node = _make_node_class()()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            runner.spin(executor, stop)
+        except (ValueError, TypeError, ParameterException) as e:
+            print(f"{NODE_NAME}: error: {str(e).splitlines()[0]}", file=sys.stderr)
+            return 2
+        finally:
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

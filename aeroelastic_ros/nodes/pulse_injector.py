@@ -434,27 +434,26 @@ def _make_node_class():
 def main(argv=None) -> int:
     """Console entry point: ``pulse_injector --ros-args --params-file config/default.yaml``."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
-    if not runner.init("pulse_injector", argv):
-        return 2
-    node = executor = None
-    try:
-        node = _make_node_class()()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except ConfigError as e:
-        print(f"pulse_injector: error: {_one_line(e)}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if executor is not None and hasattr(executor, "_sigint_gc"):  # not half-built by SIGINT
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with runner.stop_on_signals() as stop:
+        if not runner.init("pulse_injector", argv):
+            return 2
+        node = executor = None
+        try:
+            node = _make_node_class()()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            runner.spin(executor, stop)
+        except ConfigError as e:
+            print(f"pulse_injector: error: {_one_line(e)}", file=sys.stderr)
+            return 2
+        finally:
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

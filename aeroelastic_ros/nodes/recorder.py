@@ -277,6 +277,8 @@ def main(args=None) -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
+    if runner.STOP.is_set():  # stopped while the entry point imported this module
+        return 0
     # A file-size limit then fails writes like a full disk instead of killing the process.
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     if not runner.init("recorder", args, signal_handler_options=SignalHandlerOptions.NO):

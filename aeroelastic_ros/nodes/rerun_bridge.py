@@ -19,7 +19,6 @@ import rclpy
 import rerun as rr
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -147,37 +146,30 @@ class RerunBridge(Node):
 def main(args=None) -> int:
     """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0); bad input exits 2
     with one line on stderr."""
-    if not runner.init("rerun_bridge", args):
-        return 2
-    node = executor = None
-    try:
-        node = RerunBridge(args)
+    with runner.stop_on_signals() as stop:
+        if not runner.init("rerun_bridge", args):
+            return 2
+        node = executor = None
         try:
-            from rclpy.experimental import EventsExecutor
+            node = RerunBridge(args)
+            try:
+                from rclpy.experimental import EventsExecutor
 
-            executor = EventsExecutor()
-        except ImportError:
-            executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():  # EventsExecutor.spin() does not return on SIGINT; spin_once does
-            executor.spin_once(timeout_sec=0.1)
-    except ValueError as e:
-        print(f"rerun_bridge: error: {str(e).splitlines()[0]}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        # a signal landing inside rclpy's take after the context is shut down (pybind11 then
-        # reports "Unable to convert call argument"): a stop like any other, a bug otherwise
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if executor is not None:
-            executor.shutdown()
-        rclpy.try_shutdown()
+                executor = EventsExecutor()
+            except ImportError:
+                executor = rclpy.executors.SingleThreadedExecutor()
+            executor.add_node(node)
+            runner.spin(executor, stop)  # spin_once: EventsExecutor.spin() ignores the flag
+        except ValueError as e:
+            print(f"rerun_bridge: error: {str(e).splitlines()[0]}", file=sys.stderr)
+            return 2
+        finally:
+            if node is not None:
+                node.close()
+                node.destroy_node()
+            if executor is not None:
+                executor.shutdown()
+            rclpy.try_shutdown()
     return 0
 
 

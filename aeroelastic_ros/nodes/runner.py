@@ -1,10 +1,14 @@
 """What every node's ``main()`` shares: rcl's refusal of the command line, and unknown keys,
-each turned into one line naming the file and line."""
+each turned into one line naming the file and line; SIGINT/SIGTERM as a flag that ends the
+spin, never as an exception inside rclpy."""
 
 from __future__ import annotations
 
 import re
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 
 
 def file_line(key: str, argv=None) -> str:
@@ -37,9 +41,12 @@ def rcl_error_text(e: Exception) -> str:
 
 
 def init(prog: str, args=None, **kwargs) -> bool:
-    """``rclpy.init``; False (one line on stderr) when rcl refuses the arguments or a file."""
+    """``rclpy.init`` without rclpy's signal handlers (see :func:`install_stop_handlers`); False
+    (one line on stderr) when rcl refuses the arguments or a file."""
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
+    kwargs.setdefault("signal_handler_options", SignalHandlerOptions.NO)
     try:
         rclpy.init(args=args, **kwargs)
     except Exception as e:  # RCLError: unparsable --ros-args or YAML
@@ -62,3 +69,43 @@ def unknown_keys(node, allowed, argv=None) -> str | None:
         f"unknown parameter '{key}'{file_line(key, argv)} for {node.get_name()}: "
         f"allowed {', '.join(sorted(allowed))}"
     )
+
+
+STOP = threading.Event()  # set by the first SIGINT/SIGTERM once the handlers are in
+
+
+def _on_signal(signum, frame) -> None:
+    if STOP.is_set():  # a second signal ends a stuck shutdown the hard way
+        raise KeyboardInterrupt
+    STOP.set()
+
+
+def install_stop_handlers() -> None:
+    """SIGINT and SIGTERM set :data:`STOP` instead of raising: a signal that lands while rclpy,
+    a node or its executor is being built then cannot leave half-built objects behind (their
+    ``__del__`` prints tracebacks, rclpy 7.1); the node sees it in :func:`spin`."""
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+
+
+@contextmanager
+def stop_on_signals():
+    """:func:`install_stop_handlers` for one ``main()``; the previous handlers come back after
+    (mains are also called in-process by tests). Yields :data:`STOP`."""
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    install_stop_handlers()
+    try:
+        yield STOP
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        STOP.clear()
+
+
+def spin(executor, stop: threading.Event, period_s: float = 0.1) -> None:
+    """``executor.spin()`` until ``stop`` is set (or rclpy is shut down); the loop of
+    ``Executor.spin`` itself, with the flag looked at after each callback or ``period_s``."""
+    import rclpy
+
+    while not stop.is_set() and rclpy.ok():
+        executor.spin_once(timeout_sec=period_s)

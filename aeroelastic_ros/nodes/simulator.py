@@ -31,7 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -636,26 +636,28 @@ class Simulator(Node):
 
 def main(args=None) -> int:
     """Console script ``simulator``: run until SIGINT/SIGTERM (exit 0); bad parameters exit 2."""
-    if not runner.init("simulator", args):
-        return 2
-    node = None
-    try:
-        try:
-            node = Simulator()
-        except ValueError as e:
-            print(f"simulator: error: {str(e).splitlines()[0]}", file=sys.stderr)
+    with runner.stop_on_signals() as stop:
+        if not runner.init("simulator", args):
             return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.start()
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        node = executor = None
+        try:
+            try:
+                node = Simulator()
+            except ValueError as e:
+                print(f"simulator: error: {str(e).splitlines()[0]}", file=sys.stderr)
+                return 2
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            node.start()
+            runner.spin(executor, stop)
+        finally:
+            if node is not None:
+                node.stop()
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     if node is not None and node.crashed:
         print(f"simulator: error: {node.crashed}", file=sys.stderr)
         return 1
