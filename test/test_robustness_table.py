@@ -124,7 +124,7 @@ def numerics_rows():
     return rows
 
 
-def test_rows():
+def every_test_rows():
     """One row per test function of every robustness module (first docstring line, xfail)."""
     rows = []
     for name in MODULES:
@@ -152,7 +152,7 @@ def render() -> str:
     lines += ["### Numerics (test_robustness_numerics.py)", ""]
     lines += _table(["case", "run", "what happened"], numerics_rows())
     lines += ["### Every robustness test", ""]
-    lines += _table(["file", "test", "what it checks", "status"], test_rows())
+    lines += _table(["file", "test", "what it checks", "status"], every_test_rows())
     lines.append(END)
     return "\n".join(lines) + "\n"
 

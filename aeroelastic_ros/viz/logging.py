@@ -265,7 +265,10 @@ def label_index(V, y, i: int, avoid=()) -> int:
     span = np.nanmax(y) - np.nanmin(y) if np.isfinite(y).any() else 1.0
     span = span if span > 0 else 1.0
     others = np.delete(y, i, axis=0)
-    gap = np.nanmin(np.abs(others - y[i]), axis=0) / span if len(others) else np.ones(y.shape[1])
+    dist = np.abs(others - y[i])
+    # a column with no finite distance (a branch ends there): as far as can be
+    dist = np.where(np.isfinite(dist), dist, np.inf)
+    gap = dist.min(axis=0) / span if len(others) else np.ones(y.shape[1])
     gap = np.where(np.isfinite(gap), gap, 1.0)
     n = y.shape[1]
     ok = np.isfinite(y[i]) & (np.arange(n) >= 0.15 * n) & (np.arange(n) <= 0.85 * n)
