@@ -375,14 +375,16 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     assert [(e.kind, e.t_start, e.tau_p) for e in new] == [("sonic_boom", 3.0, 12.0)]
 
 
-def test_without_sim_time_events_go_out_without_t_start(injector, probe):
-    """No use_sim_time: times count from the injector's start; the simulator applies the event
-    at its next step, so none carries t_start."""
+def test_without_sim_time_events_go_out_without_t_start(injector, probe, tmp_path):
+    """No use_sim_time: times count from the moment /wing/events is first matched (here the
+    probe; a restarted process can take seconds to be matched again); the simulator applies
+    the event at its next step, so none carries t_start."""
     from std_srvs.srv import Trigger
 
-    # 2 s after its start: time for the probe to match the new publisher (volatile events)
-    injector(_params(**_schedule(("gust_sharp", 2.0, 0.5, 1.0, 1.0))), sim_time=False)
+    injector(_params(**_schedule(("gust_sharp", 1.0, 0.5, 1.0, 1.0))), sim_time=False)
     assert wait_for(lambda: len(probe.received()) == 1)
+    log = (tmp_path / "injector.log").read_text()
+    assert "wall time starts: /wing/events has a subscriber" in log, log
     fire = probe.node.create_client(Trigger, "/pulse_injector/fire")
     assert fire.wait_for_service(timeout_sec=10.0)
     r = _call(probe.node, fire, Trigger.Request())

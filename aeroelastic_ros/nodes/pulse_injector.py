@@ -3,8 +3,9 @@
 Events follow schema ``aeroelastic_ros/event@1`` and are built with :func:`events.make_event`.
 With ``use_sim_time`` (the normal case) times are sim times: nothing scheduled is sent before the
 first ``/clock``; scheduled and periodic events leave ``send_ahead_s`` before their start. Without
-sim time, times count from the injector's start and events go out at that moment without
-``t_start`` (the simulator applies them at its next step).
+sim time, times count from the moment ``/wing/events`` first has a matched subscriber (the
+simulator; events are volatile, so one sent before would be lost) and events go out at their time
+without ``t_start`` (the simulator applies them at its next step).
 """
 
 from __future__ import annotations
@@ -219,7 +220,7 @@ def _make_node_class():
             self._stats = {"sent": 0, "accepted": 0, "refused": 0, "skipped": 0}
             self._last_refusal = False
             self._sim_now: float | None = None
-            self._t0 = time.monotonic()
+            self._t0: float | None = None  # wall time: set when /wing/events is first matched
             self._last_now: float | None = None
             self._armed = False
             self._pending: list[Spec] = []
@@ -238,7 +239,8 @@ def _make_node_class():
             mode = (
                 "sim time: waiting for /clock"
                 if self._use_sim_time()
-                else "wall time: times count from now, events sent without t_start"
+                else "wall time: times count from the first subscriber of /wing/events, "
+                "events sent without t_start"
             )
             self.get_logger().info(
                 f"{len(self._plan.schedule)} scheduled event(s), period_s="
@@ -318,9 +320,15 @@ def _make_node_class():
             self._sim_now = msg.clock.sec + msg.clock.nanosec * 1e-9
 
         def _now(self) -> float | None:
-            """Sim time (None before the first /clock) or seconds since start."""
+            """Sim time (None before the first /clock), or seconds since ``/wing/events`` was
+            first matched (None before)."""
             if self._use_sim_time():
                 return self._sim_now
+            if self._t0 is None:
+                if self._pub.get_subscription_count() == 0:
+                    return None
+                self._t0 = time.monotonic()
+                self.get_logger().info("wall time starts: /wing/events has a subscriber")
             return time.monotonic() - self._t0
 
         def _arm_schedule(self, now: float):
@@ -377,11 +385,16 @@ def _make_node_class():
             self.get_logger().info(f"sent {ev.kind} {ev.id} amplitude={ev.amplitude:g} at {when}")
             return ev
 
+        def _waiting(self) -> str:
+            if self._use_sim_time():
+                return "no /clock received yet: sim time is not running"
+            return "no subscriber on /wing/events yet: wall time is not running"
+
         def _on_fire(self, request, response):
             now = self._now()
             if now is None:
                 response.success = False
-                response.message = "no /clock received yet: sim time is not running"
+                response.message = self._waiting()
                 return response
             t = now + self._plan.demand_lead_s if self._use_sim_time() else None
             try:
@@ -416,7 +429,7 @@ def _make_node_class():
             now = self._now()
             st = DiagnosticStatus(name="pulse_injector: events", hardware_id="pulse_injector")
             if now is None:
-                st.level, st.message = DiagnosticStatus.WARN, "waiting for /clock"
+                st.level, st.message = DiagnosticStatus.WARN, self._waiting()
             elif self._last_refusal:
                 st.level, st.message = DiagnosticStatus.WARN, "last event refused"
             else:
