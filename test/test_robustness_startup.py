@@ -214,11 +214,11 @@ def _drive(node: str, jobs_path: str, out_path: str, timeout: float) -> None:
 _RESULTS: dict[str, dict] = {}
 
 
-def _run_driver(name: str, jobs: list, tmp: Path, env: dict, stall_s: float = 60.0) -> list:
+def _run_driver(name: str, jobs: list, tmp: Path, env: dict, stall_s: float = 30.0) -> list:
     """Results of ``jobs`` for node ``name``; a driver that makes no progress for ``stall_s`` s
-    is killed and a new one tries its current case once more (about one run in five, one case
-    of the hundreds that each driver runs in one process stalls inside rclpy's shutdown with the
-    GIL held); a case that stalls twice is recorded as 'hung'."""
+    is killed and a new one tries its current case once more (in about half the runs, one case
+    of the hundreds that the drivers run stalls in the native destruction of its refused node,
+    GIL held; docs/robustness.md); a case that stalls twice is recorded as 'hung'."""
     results: list = []
     retried: set[int] = set()
     while len(results) < len(jobs):
@@ -242,6 +242,7 @@ def _run_driver(name: str, jobs: list, tmp: Path, env: dict, stall_s: float = 60
         if len(results) < len(jobs):
             if len(results) not in retried:
                 retried.add(len(results))
+                print(f"[startup driver] {name}: case {len(results)} stalled; retried", flush=True)
                 continue
             results.append({"rc": "hung", "log": f"no result within {stall_s} s, twice"})
     return results
