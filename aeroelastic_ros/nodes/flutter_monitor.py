@@ -534,29 +534,10 @@ def _make_node_class():
 
 def main(argv=None) -> int:
     """Console entry point: ``flutter_monitor [--ros-args -p name:=value ...]``."""
-    import rclpy
     from rclpy.exceptions import ParameterException
-    from rclpy.executors import SingleThreadedExecutor
 
-    with runner.stop_on_signals() as stop:
-        if not runner.init(NODE_NAME, argv):
-            return 2
-        node = executor = None
-        try:
-            node = _make_node_class()()
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            runner.spin(executor, stop)
-        except (ValueError, TypeError, ParameterException) as e:
-            print(f"{NODE_NAME}: error: {str(e).splitlines()[0]}", file=sys.stderr)
-            return 2
-        finally:
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    refused = (ValueError, TypeError, ParameterException)
+    return runner.run_node(NODE_NAME, argv, _make_node_class(), refused=refused)[0]
 
 
 if __name__ == "__main__":

@@ -446,28 +446,9 @@ def _make_node_class():
 
 def main(argv=None) -> int:
     """Console entry point: ``pulse_injector --ros-args --params-file config/default.yaml``."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    with runner.stop_on_signals() as stop:
-        if not runner.init("pulse_injector", argv):
-            return 2
-        node = executor = None
-        try:
-            node = _make_node_class()()
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            runner.spin(executor, stop)
-        except ConfigError as e:
-            print(f"pulse_injector: error: {_one_line(e)}", file=sys.stderr)
-            return 2
-        finally:
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    return runner.run_node(
+        "pulse_injector", argv, _make_node_class(), refused=ConfigError, describe=_one_line
+    )[0]
 
 
 if __name__ == "__main__":

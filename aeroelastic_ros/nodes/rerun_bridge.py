@@ -143,34 +143,23 @@ class RerunBridge(Node):
         close_sink(self.rec, self._proc, self.mode)
 
 
+def _executor():
+    """The EventsExecutor where the wheels have it (spun with ``spin_once``: its ``spin()``
+    ignores the stop flag)."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return rclpy.executors.SingleThreadedExecutor()
+    return EventsExecutor()
+
+
 def main(args=None) -> int:
     """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0); bad input exits 2
     with one line on stderr."""
-    with runner.stop_on_signals() as stop:
-        if not runner.init("rerun_bridge", args):
-            return 2
-        node = executor = None
-        try:
-            node = RerunBridge(args)
-            try:
-                from rclpy.experimental import EventsExecutor
-
-                executor = EventsExecutor()
-            except ImportError:
-                executor = rclpy.executors.SingleThreadedExecutor()
-            executor.add_node(node)
-            runner.spin(executor, stop)  # spin_once: EventsExecutor.spin() ignores the flag
-        except ValueError as e:
-            print(f"rerun_bridge: error: {str(e).splitlines()[0]}", file=sys.stderr)
-            return 2
-        finally:
-            if node is not None:
-                node.close()
-                node.destroy_node()
-            if executor is not None:
-                executor.shutdown()
-            rclpy.try_shutdown()
-    return 0
+    return runner.run_node(
+        "rerun_bridge", args, lambda: RerunBridge(args), executor=_executor,
+        on_stop=RerunBridge.close,
+    )[0]  # fmt: skip
 
 
 if __name__ == "__main__":

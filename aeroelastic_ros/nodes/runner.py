@@ -109,3 +109,38 @@ def spin(executor, stop: threading.Event, period_s: float = 0.1) -> None:
 
     while not stop.is_set() and rclpy.ok():
         executor.spin_once(timeout_sec=period_s)
+
+
+def run_node(prog, argv, make_node, *, refused=(ValueError,), describe=None, executor=None,
+             on_start=None, on_stop=None):  # fmt: skip
+    """The ``main()`` of a node: :func:`init`, ``make_node()``, an executor (``executor()``,
+    default a SingleThreadedExecutor), :func:`spin` until SIGINT/SIGTERM, then ``on_stop(node)``,
+    the executor's and the node's shutdown. A ``refused`` exception is one line on stderr
+    (``describe(e)``, default its first line) and exit 2. Returns (exit code, node or None)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    with stop_on_signals() as stop:
+        if not init(prog, argv):
+            return 2, None
+        node = ex = None
+        try:
+            node = make_node()
+            ex = executor() if executor else SingleThreadedExecutor()
+            ex.add_node(node)
+            if on_start:
+                on_start(node)
+            spin(ex, stop)
+        except refused as e:
+            text = describe(e) if describe else str(e).splitlines()[0]
+            print(f"{prog}: error: {text}", file=sys.stderr)
+            return 2, node
+        finally:
+            if node is not None and on_stop:
+                on_stop(node)
+            if ex is not None:
+                ex.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    return 0, node

@@ -25,13 +25,11 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -636,32 +634,13 @@ class Simulator(Node):
 
 def main(args=None) -> int:
     """Console script ``simulator``: run until SIGINT/SIGTERM (exit 0); bad parameters exit 2."""
-    with runner.stop_on_signals() as stop:
-        if not runner.init("simulator", args):
-            return 2
-        node = executor = None
-        try:
-            try:
-                node = Simulator()
-            except ValueError as e:
-                print(f"simulator: error: {str(e).splitlines()[0]}", file=sys.stderr)
-                return 2
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            node.start()
-            runner.spin(executor, stop)
-        finally:
-            if node is not None:
-                node.stop()
-            if executor is not None:
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    if node is not None and node.crashed:
+    rc, node = runner.run_node(
+        "simulator", args, Simulator, on_start=Simulator.start, on_stop=Simulator.stop
+    )
+    if rc == 0 and node is not None and node.crashed:
         print(f"simulator: error: {node.crashed}", file=sys.stderr)
         return 1
-    return 0
+    return rc
 
 
 if __name__ == "__main__":
