@@ -16,6 +16,7 @@ per simulated minute for one variant:
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 import tracemalloc
@@ -28,13 +29,10 @@ from aeroelastic_ros.viz import logging as vl
 from aeroelastic_ros.viz.blueprint import make_blueprint
 from aeroelastic_ros.viz.collector import Collector
 
+from .nodes import rss_mb
+
 VARIANTS = ("save", "disabled", "series", "phase", "minimal")
 DT, FLUSH = 1e-3, 50  # 1 kHz; a flush every 50 samples (the bridge's flush_period_s)
-
-
-def rss_mib() -> float:
-    with open("/proc/self/status") as f:
-        return next(int(x.split()[1]) for x in f if x.startswith("VmRSS")) / 1024
 
 
 def _messages(k0: int):
@@ -68,7 +66,7 @@ def run(
     tracemalloc.start()
     rows, k, start = [], 0, time.monotonic()
     for minute in range(minutes + 1):
-        rows.append((minute, rss_mib(), tracemalloc.get_traced_memory()[0] / 2**20))
+        rows.append((minute, rss_mb(os.getpid()), tracemalloc.get_traced_memory()[0] / 2**20))
         print(f"{minute:3d} sim min  RSS {rows[-1][1]:7.1f} MiB  Python heap "
               f"{rows[-1][2]:5.2f} MiB", flush=True)  # fmt: skip
         if minute == minutes:
