@@ -41,7 +41,7 @@ def _types():
 def _deep(depth: int):
     from aeroelastic_ros.nodes import qos
 
-    q = qos._profile(depth)
+    q = qos.profile(depth)
     return q
 
 
@@ -196,7 +196,7 @@ def pub(a) -> int:
     """Publish ``rate`` messages/s in total over the four telemetry topics for ``duration`` s:
     the simulator's packed CDR bytes published raw (a source as cheap as rclpy allows)."""
     rclpy = _init()
-    from aeroelastic_ros.nodes.simulator import TelemetryCDR
+    from aeroelastic_ros.core.telemetry import TelemetryCDR
 
     stop = _stop_flag()
     node = rclpy.create_node("bench_pub")

@@ -405,7 +405,7 @@ def writer_rates(tmp: Path, n: int, repeat: int = 3) -> dict:
     from mcap.writer import CompressionType, IndexType, Writer
 
     from aeroelastic_ros.bag.writer import DEFAULT_CHUNK_SIZE, BagWriter
-    from aeroelastic_ros.nodes.simulator import TelemetryCDR
+    from aeroelastic_ros.core.telemetry import TelemetryCDR
 
     msgs = TelemetryCDR().pack(12, 345, 0.1, 0.01, -0.2, 0.03, 0.05, -0.004, 1.2, 150.0, -20.0)
     types = ["sensor_msgs/msg/JointState", "geometry_msgs/msg/PointStamped",

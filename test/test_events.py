@@ -12,8 +12,8 @@ import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from aeroelastic_ros import events
-from aeroelastic_ros.events import KINDS, MAX_BYTES, SCHEMA, Event, EventError, parse_event
+from aeroelastic_ros import contracts as events
+from aeroelastic_ros.contracts import KINDS, MAX_BYTES, SCHEMA, Event, EventError, parse_event
 
 MANY = settings(max_examples=2000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SOME = settings(MANY, max_examples=500)  # the costlier generators

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from aeroelastic_ros import events
+from aeroelastic_ros import contracts as events
 from aeroelastic_ros.nodes import pulse_injector as pi
 from aeroelastic_ros.nodes.spinner import Spinner
 

@@ -279,7 +279,7 @@ def _injector_params(draw):
 @WHOLE
 @given(data=st.data())
 def test_injector_parameter_sets_give_a_plan_or_one_config_error(data):
-    from aeroelastic_ros import events
+    from aeroelastic_ros import contracts as events
     from aeroelastic_ros.nodes.pulse_injector import ConfigError, check_params
 
     p = _injector_params(data.draw)

@@ -75,7 +75,7 @@ class Probe:
         self.node = rclpy.create_node(f"probe_{os.getpid()}")
         self.got = {t: [] for t in topics}
         for t in topics:
-            q = copy.copy(qos.TOPIC_QOS[t])
+            q = copy.copy(qos.TOPIC_QOS.get(t) or qos.TOPIC_QOS[t.lstrip("/")])
             if q.depth == 1000:  # telemetry: a deep reader queue, so that the probe loses nothing
                 q.depth = 100_000
             self.node.create_subscription(TYPES[t], t, self._cb(t), q)
@@ -398,7 +398,9 @@ def test_flutter_boundary_limit_stop_and_reset(run_sim, config_dir):
             r"\|xi\| = (\S+) \(limit 2\), \|alpha\| = (\S+) rad \(limit 0.5\)", st.message
         )
         assert m and (float(m[1]) >= 2.0 or float(m[2]) >= 0.5), st.message  # a limit was reached
-        assert float(m[1]) == pytest.approx(abs(last.point.x), rel=1e-3)  # the last sample sent
+        # the sample that crossed it was not published (issue 13): every sample sent is inside
+        assert abs(last.point.x) < 2.0 < float(m[1]) or float(m[2]) >= 0.5
+        assert max(abs(m.point.x) for m in pr.msgs("/wing/phase")) < 2.0
         assert window(t_s + 0.05, t_s + 0.5) < 0.1 * window(t_s + 0.5, math.inf)  # it grew
         xs = np.array([[m.point.x, m.point.y, m.point.z] for m in pr.msgs("/wing/phase")])
         assert np.isfinite(xs).all()
@@ -437,11 +439,11 @@ def test_non_finite_state_stops_without_publishing(config_dir):
         probe.create_subscription(PointStamped, "/wing/phase", got.append, qos.TELEMETRY)
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(probe)
-        wait_for(lambda: sim.pub_phase.get_subscription_count() > 0, 10, "matching")
-        assert sim._advance() and sim.k == 1
-        sim.st.x[0] = float("nan")
-        assert sim._advance() is False and sim.k == 1 and "non-finite" in sim.stopped
-        assert sim._advance() is False  # stays stopped until reset
+        wait_for(lambda: sim.telemetry_pubs[1].get_subscription_count() > 0, 10, "matching")
+        assert sim.step() and sim.core.k == 1
+        sim.core.stepper.x[0] = float("nan")
+        assert sim.step() is False and sim.core.k == 1 and "non-finite" in sim.core.stopped
+        assert sim.step() is False  # stays stopped until reset
         end = time.monotonic() + 1.0
         while time.monotonic() < end and len(got) < 1:
             ex.spin_once(timeout_sec=0.05)

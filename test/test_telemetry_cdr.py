@@ -19,8 +19,15 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message, serialize_message
 
 from aeroelastic_ros.bag import definitions
+from aeroelastic_ros.core.telemetry import (
+    StampCounter,
+    TelemetryCDR,
+    read_joint_state,
+    read_point_stamped,
+    read_stamp,
+)
 from aeroelastic_ros.nodes import qos
-from aeroelastic_ros.nodes.simulator import TelemetryCDR, telemetry_messages
+from aeroelastic_ros.nodes.messages import telemetry_messages
 
 NAMES = [
     "sensor_msgs/JointState",
@@ -62,7 +69,47 @@ def test_padding_is_the_only_difference_from_rclpy():
         ref = serialize_message(m)
         diff = [i for i in range(len(b)) if b[i] != ref[i]]
         assert all(b[i] == 0 for i in diff) and len(diff) <= pads
-    assert CDR.matches()
+    msgs = telemetry_messages(Time(sec=7, nanosec=8), *v)
+    assert all(deserialize_message(b, type(m)) == m for b, m in zip(packed, msgs, strict=True))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    sec=st.integers(0, 2**31 - 1),
+    nsec=st.integers(0, 999_999_999),
+    v=st.lists(values, min_size=9, max_size=9),
+    frame=st.text(max_size=12),
+    names=st.lists(st.text(max_size=9), max_size=3),
+)
+def test_the_readers_decode_what_rclpy_serializes(sec, nsec, v, frame, names):
+    """read_point_stamped / read_joint_state against rclpy's serializer, for any frame id and
+    joint names (other publishers than ours), not only the simulator's own layout."""
+    js, ph, n, _ = telemetry_messages(Time(sec=sec, nanosec=nsec), *v)
+    ph.header.frame_id = n.header.frame_id = js.header.frame_id = frame
+    js.name = names
+    js.position, js.velocity, js.effort = v[: len(names)], v[1 : 1 + len(names)], v[2:4]
+    stamp = sec * 1_000_000_000 + nsec
+    assert read_point_stamped(serialize_message(ph)) == (stamp, v[4], v[5], v[6])
+    assert read_point_stamped(serialize_message(n)) == (stamp, 0.0, 0.0, v[6])
+    got = read_joint_state(serialize_message(js))
+    assert got == (stamp, tuple(names), tuple(js.position), tuple(js.velocity), tuple(v[2:4]))
+    for b in CDR.pack(sec, nsec, *v)[:2]:
+        assert read_stamp(b) == stamp
+
+
+def test_stamp_counter_counts_gaps_repeats_and_restarts():
+    c = StampCounter(dt_ns=1_000_000)
+    for k in [0, 1, 2, 5, 5, 6, 10]:
+        c.add(k * 1_000_000)
+    assert (c.received, c.missing, c.repeated, c.restarts) == (7, 5, 1, 0)
+    c.add(0)  # a restarted stream
+    assert c.restarts == 1 and c.missing == 5
+    assert c.lost_fraction == 5 / 13 <= 1.0
+    # 500 received over a gap of 10^6 samples: the fraction stays below 1
+    c = StampCounter(dt_ns=1)
+    for k in range(500):
+        c.add(k * 1000)
+    assert 0.99 < c.lost_fraction < 1.0
 
 
 @pytest.fixture

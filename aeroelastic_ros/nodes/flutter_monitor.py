@@ -44,7 +44,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads on
 
 import numpy as np  # noqa: E402
 
-from .. import events  # noqa: E402
+from .. import contracts as events  # noqa: E402
 from ..model.phase_space import (  # noqa: E402
     LIMIT_CYCLE,
     UNSTABLE,
@@ -242,7 +242,7 @@ def _make_node_class():
             self._t_config = -math.inf
             self._counts = {"dropped_old_samples": 0, "bad_config": 0, "resets": 0}
             depth = int(self.get_parameter("phase_depth").value)
-            phase_qos = qos._profile(depth)
+            phase_qos = qos.profile(depth)
             self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos.DIAGNOSTICS)
             self._pub_est = self.create_publisher(
                 Vector3Stamped, "/wing/flutter_estimate", qos.EVENTS

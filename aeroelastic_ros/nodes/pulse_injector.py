@@ -18,7 +18,7 @@ import time
 import uuid
 from dataclasses import dataclass
 
-from .. import events
+from .. import contracts as events
 from . import runner
 
 KINDS = events.KINDS

@@ -1,8 +1,14 @@
-"""The QoS profiles of docs/interfaces.md, one place for every node (publisher side unless noted).
+"""The interface of docs/interfaces.md in one place: topic names and their QoS profiles.
 
-``TOPIC_QOS`` maps each topic of the contract to its publisher profile; consumers that may lag
-subscribe to telemetry with :data:`SENSOR` (best effort, REP 2003), the recorder with the
-publisher's profile so nothing is lost.
+Topic names are **relative** (``wing/phase``), so a namespace moves a whole wing
+(``--ros-args -r __ns:=/left`` gives ``/left/wing/phase``); ``/diagnostics`` and ``/clock`` are
+absolute, as ROS tools expect them (a launch with a namespace remaps ``/clock`` to the wing's own,
+see aeroelastic_ros/launcher.py).
+
+``TOPIC_QOS`` maps each topic to its publisher profile (REP 2003: telemetry reliable, latched
+state transient_local). Subscriber profiles: :data:`TELEMETRY_IN` for consumers that must get
+every sample (the monitor, recorder and bridge, which drain their queue in bulk, see
+:mod:`aeroelastic_ros.nodes.base`), :data:`SENSOR` for those that may lag.
 """
 
 from __future__ import annotations
@@ -15,39 +21,69 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
+__all__ = [
+    "AERO_LOAD", "CLOCK", "CLOCK_TOPIC", "CONFIG", "DIAGNOSTICS", "DIAGNOSTICS_TOPIC", "ESTIMATE",
+    "EVENTS", "EVENTS_TOPIC", "FEEDBACK", "JOINT_STATES", "LATCHED", "LOAD_FACTOR", "PHASE",
+    "PREDICTION", "SENSOR", "TELEMETRY", "TELEMETRY_IN", "TELEMETRY_TOPICS", "TOPIC_QOS",
+    "profile",
+]  # fmt: skip
 
-def _profile(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:
+JOINT_STATES = "wing/joint_states"
+PHASE = "wing/phase"
+LOAD_FACTOR = "wing/load_factor"
+AERO_LOAD = "wing/aero_load"
+CONFIG = "wing/config"
+EVENTS_TOPIC = "wing/events"
+FEEDBACK = "wing/event_feedback"
+ESTIMATE = "wing/flutter_estimate"
+PREDICTION = "wing/flutter_prediction"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+CLOCK_TOPIC = "/clock"
+TELEMETRY_TOPICS = (JOINT_STATES, PHASE, LOAD_FACTOR, AERO_LOAD)
+"""The four 1 kHz topics of every sample, in the order the simulator publishes them."""
+
+
+def profile(
+    depth: int, reliable: bool = True, latched: bool = False, keep_all: bool = False
+) -> QoSProfile:
+    """A profile by its four choices (the recorder and replay rebuild recorded ones with it)."""
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
 
 
-TELEMETRY = _profile(1000)
-"""/wing/joint_states, /wing/phase, /wing/load_factor, /wing/aero_load: reliable, volatile, 1000."""
-LATCHED = _profile(1, latched=True)
-"""/wing/config, /wing/flutter_prediction: reliable, transient_local, keep_last 1."""
-EVENTS = _profile(100)
-"""/wing/events, /wing/event_feedback, /wing/flutter_estimate: reliable, volatile, 100."""
-DIAGNOSTICS = _profile(10)
+TELEMETRY = profile(1000)
+"""wing/joint_states, wing/phase, wing/load_factor, wing/aero_load: reliable, volatile, 1000."""
+TELEMETRY_IN = profile(1000)
+"""Subscriber side for every-sample consumers: reliable, 1000 deep (1 s at 1 kHz)."""
+LATCHED = profile(1, latched=True)
+"""wing/config, wing/flutter_prediction: reliable, transient_local, keep_last 1."""
+EVENTS = profile(100)
+"""wing/events, wing/event_feedback, wing/flutter_estimate: reliable, volatile, 100."""
+EVENTS_IN = profile(1000)
+"""The simulator's side of wing/events: deep, drained in bulk, so a flood is counted, not lost."""
+DIAGNOSTICS = profile(10)
 """/diagnostics: reliable, volatile, keep_last 10."""
-CLOCK = _profile(1, reliable=False)
+DIAGNOSTICS_IN = profile(50)
+"""A listener of /diagnostics from several nodes."""
+CLOCK = profile(1, reliable=False)
 """/clock: best effort, keep_last 1."""
 SENSOR = qos_profile_sensor_data
 """Subscriber side for consumers that may lag (best effort)."""
 
 TOPIC_QOS: dict[str, QoSProfile] = {
-    "/wing/joint_states": TELEMETRY,
-    "/wing/phase": TELEMETRY,
-    "/wing/load_factor": TELEMETRY,
-    "/wing/aero_load": TELEMETRY,
-    "/wing/config": LATCHED,
-    "/wing/events": EVENTS,
-    "/wing/event_feedback": EVENTS,
-    "/wing/flutter_estimate": EVENTS,
-    "/wing/flutter_prediction": LATCHED,
-    "/diagnostics": DIAGNOSTICS,
-    "/clock": CLOCK,
+    JOINT_STATES: TELEMETRY,
+    PHASE: TELEMETRY,
+    LOAD_FACTOR: TELEMETRY,
+    AERO_LOAD: TELEMETRY,
+    CONFIG: LATCHED,
+    EVENTS_TOPIC: EVENTS,
+    FEEDBACK: EVENTS,
+    ESTIMATE: EVENTS,
+    PREDICTION: LATCHED,
+    DIAGNOSTICS_TOPIC: DIAGNOSTICS,
+    CLOCK_TOPIC: CLOCK,
 }

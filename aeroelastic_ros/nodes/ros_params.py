@@ -6,8 +6,8 @@ The wing's form (section or dimensional) follows the start-up overrides (``--par
 ``-p``): only the keys of that form are declared. Values are validated by the model first, so a
 bad file fails with the model's one-line reason before anything is declared.
 
-Spec kinds: the model's ``float``, ``int``, ``choice``, ``lift_slope``, plus ``bool`` and ``str``
-for node parameters.
+Spec kinds: the model's ``float``, ``int``, ``choice``, ``lift_slope``, plus ``bool``, ``str``,
+``str_array`` and ``float_array`` (each element within [lo, hi]) for node parameters.
 """
 
 from __future__ import annotations
@@ -15,7 +15,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
 
 from ..model.params import SPECS, Spec, Wing, make_wing
 
@@ -33,7 +38,35 @@ def check(spec: Spec, value: Any) -> Any:
         if not isinstance(value, str):
             raise ValueError(f"parameter '{spec.name}' = {value!r} is invalid: expected a string")
         return value
+    if spec.kind in ("str_array", "float_array") and value is None:
+        return []  # an empty YAML list reaches rclpy without a type
+    if spec.kind == "str_array":
+        if not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+            raise ValueError(
+                f"parameter '{spec.name}' = {value!r} is invalid: expected a list of strings"
+            )
+        return list(value)
+    if spec.kind == "float_array":
+        if not isinstance(value, list | tuple):
+            raise ValueError(
+                f"parameter '{spec.name}' = {value!r} is invalid: expected a list of numbers"
+            )
+        one = Spec(f"{spec.name}[i]", "float", spec.description, spec.unit, spec.lo, spec.hi,
+                   spec.lo_open, spec.hi_open)  # fmt: skip
+        out = []
+        for i, v in enumerate(value):
+            try:
+                out.append(one.check(v))
+            except ValueError as e:
+                raise ValueError(str(e).replace("[i]", f"[{i}]", 1)) from None
+        return out
     return spec.check(value)
+
+
+_ARRAY_TYPES = {
+    "str_array": ParameterType.PARAMETER_STRING_ARRAY,
+    "float_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
 
 
 def descriptor(spec: Spec, read_only: bool = True) -> ParameterDescriptor:
@@ -45,6 +78,10 @@ def descriptor(spec: Spec, read_only: bool = True) -> ParameterDescriptor:
     )
     if spec.kind in ("float", "int", "choice", "lift_slope"):
         d.additional_constraints = spec.range_text()
+    elif spec.kind == "float_array":
+        d.additional_constraints = f"each in {spec.range_text()}"
+    if spec.kind in _ARRAY_TYPES:
+        d.type = _ARRAY_TYPES[spec.kind]
     if spec.kind == "float" and spec.lo is not None and spec.hi is not None:
         d.floating_point_range = [
             FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)
@@ -85,9 +122,16 @@ def declare_specs(
             raise ValueError(f"missing parameter '{name}' ({spec.description}, {spec.unit})")
         out[name] = v
     for name, v in out.items():
-        node.declare_parameter(
-            name, v, descriptor(specs[name], read_only=name not in dynamic), ignore_override=True
-        )
+        d = descriptor(specs[name], read_only=name not in dynamic)
+        if isinstance(v, list) and not v:  # an empty list has no type of its own
+            from rclpy.parameter import Parameter
+
+            ptype = {"str_array": Parameter.Type.STRING_ARRAY}.get(
+                specs[name].kind, Parameter.Type.DOUBLE_ARRAY
+            )
+            node.declare_parameter(name, ptype, d, ignore_override=True)
+        else:
+            node.declare_parameter(name, v, d, ignore_override=True)
     return out
 
 

@@ -1,0 +1,170 @@
+"""The telemetry of one sample as CDR bytes, read back without rclpy, and counted against stamps.
+
+Four messages per sample (docs/interfaces.md): ``sensor_msgs/JointState`` on ``wing/joint_states``
+(h, α; ḣ, α̇; effort = −lift, moment), ``geometry_msgs/PointStamped`` on ``wing/phase`` (ξ, ξ', N),
+``geometry_msgs/Vector3Stamped`` on ``wing/load_factor`` (z = N) and ``geometry_msgs/WrenchStamped``
+on ``wing/aero_load`` (force.z = lift, torque.y = −moment, REP 103). The bytes are XCDR1 little
+endian as rmw_fastrtps writes them (4-byte encapsulation header, then the payload with alignment
+counted from the payload's start), padding zeroed, so a bag and a live stream hold the same bytes.
+
+:class:`StampCounter` is the consumers' proof of losslessness: samples are ``t0 + k·dt``, so a
+gap between consecutive stamps says how many were not received.
+"""
+
+from __future__ import annotations
+
+import struct
+
+__all__ = [
+    "ENCAPSULATION",
+    "StampCounter",
+    "TelemetryCDR",
+    "read_joint_state",
+    "read_point_stamped",
+    "read_stamp",
+]
+
+ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE
+_STAMP = struct.Struct("<iI")
+_U32 = struct.Struct("<I")
+_POINT = struct.Struct("<3d")
+
+
+def _cdr_const(*parts) -> bytes:
+    """CDR bytes of constant fields after a header stamp (payload offset 8): strings (uint32
+    length with the NUL, the bytes, the NUL) and uint32s, each 4-aligned; zero-padded to 8."""
+    b = bytearray(8)
+    for p in parts:
+        b += bytes(-len(b) % 4)
+        if isinstance(p, str):
+            data = p.encode() + b"\0"
+            b += _U32.pack(len(data)) + data
+        else:
+            b += _U32.pack(p)
+    b += bytes(-len(b) % 8)
+    return bytes(b[8:])
+
+
+class TelemetryCDR:
+    """The four telemetry messages of a sample, one ``struct.pack`` each (about 1 µs, against
+    about 25 µs for message setters and rclpy's serializer)."""
+
+    def __init__(self):
+        c = _cdr_const("", 2, "plunge", "pitch", 2)  # frame_id, name[2], len(position)
+        self._js = struct.Struct(f"<4siI{len(c)}s2dI4x2dI4x2d")
+        self._js_const = c
+        self._phase_const = _cdr_const("phase_space")
+        self._wing_const = _cdr_const("wing_ea")
+        self._point = struct.Struct(f"<4siI{len(self._phase_const)}s3d")
+        self._vector = struct.Struct(f"<4siI{len(self._wing_const)}s3d")
+        self._wrench = struct.Struct(f"<4siI{len(self._wing_const)}s6d")
+
+    def pack(self, sec, nsec, h, alpha, h_dot, alpha_rate, xi, xi_dot, N, lift, moment):
+        """(JointState, PointStamped, Vector3Stamped, WrenchStamped) bytes of one sample."""
+        H = ENCAPSULATION
+        return (
+            self._js.pack(H, sec, nsec, self._js_const, h, alpha, 2, h_dot, alpha_rate, 2,
+                          -lift, moment),
+            self._point.pack(H, sec, nsec, self._phase_const, xi, xi_dot, N),
+            self._vector.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, N),
+            self._wrench.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, lift, 0.0, -moment, 0.0),
+        )  # fmt: skip
+
+
+def read_stamp(data: bytes) -> int:
+    """The header stamp (ns) of a serialized stamped message."""
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def _after_string(data: bytes, off: int) -> int:
+    """Offset (in the buffer) just past the CDR string at buffer offset ``off`` (4-aligned)."""
+    off += (-(off - 4)) % 4
+    (n,) = _U32.unpack_from(data, off)
+    return off + 4 + n
+
+
+def _align8(off: int) -> int:
+    return off + (-(off - 4)) % 8
+
+
+def read_point_stamped(data: bytes) -> tuple[int, float, float, float]:
+    """(stamp ns, x, y, z) of a serialized PointStamped or Vector3Stamped (any frame_id)."""
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    x, y, z = _POINT.unpack_from(data, _align8(_after_string(data, 12)))
+    return sec * 1_000_000_000 + nsec, x, y, z
+
+
+def _doubles(data: bytes, off: int) -> tuple[tuple, int]:
+    off += (-(off - 4)) % 4
+    (n,) = _U32.unpack_from(data, off)
+    off = _align8(off + 4) if n else off + 4
+    return struct.unpack_from(f"<{n}d", data, off), off + 8 * n
+
+
+def read_joint_state(data: bytes) -> tuple[int, tuple[str, ...], tuple, tuple, tuple]:
+    """(stamp ns, names, positions, velocities, efforts) of a serialized JointState."""
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    off = _after_string(data, 12)
+    off += (-(off - 4)) % 4
+    (count,) = _U32.unpack_from(data, off)
+    off += 4
+    names = []
+    for _ in range(count):
+        off += (-(off - 4)) % 4
+        (n,) = _U32.unpack_from(data, off)
+        names.append(data[off + 4 : off + 3 + n].decode("utf-8", "replace"))
+        off += 4 + n
+    pos, off = _doubles(data, off)
+    vel, off = _doubles(data, off)
+    eff, off = _doubles(data, off)
+    return sec * 1_000_000_000 + nsec, tuple(names), pos, vel, eff
+
+
+class StampCounter:
+    """Samples received against the samples their stamps say were sent (``t0 + k·dt``).
+
+    ``missing`` counts the samples skipped between consecutive stamps; a stamp earlier than the
+    previous one starts a new run (a restarted or reset stream: counted in ``restarts``), an
+    equal one is a repeat. ``lost_fraction`` = missing / (received + missing) never exceeds 1.
+    """
+
+    def __init__(self, dt_ns: int | None = None):
+        self.dt_ns = dt_ns
+        self.received = 0
+        self.missing = 0
+        self.repeated = 0
+        self.restarts = 0
+        self.last_ns: int | None = None
+
+    def add(self, stamp_ns: int) -> int:
+        """Count one stamp; returns the number of samples missing just before it."""
+        self.received += 1
+        last, self.last_ns = self.last_ns, stamp_ns
+        if last is None:
+            return 0
+        if stamp_ns == last:
+            self.repeated += 1
+            return 0
+        if stamp_ns < last:
+            self.restarts += 1
+            return 0
+        if not self.dt_ns:
+            return 0
+        gap = (stamp_ns - last + self.dt_ns // 2) // self.dt_ns - 1
+        if gap > 0:
+            self.missing += gap
+        return max(gap, 0)
+
+    @property
+    def lost_fraction(self) -> float:
+        total = self.received + self.missing
+        return self.missing / total if total else 0.0
+
+    def as_dict(self, prefix: str = "") -> dict[str, int]:
+        return {
+            f"{prefix}received": self.received,
+            f"{prefix}lost": self.missing,
+            f"{prefix}repeated": self.repeated,
+            f"{prefix}restarts": self.restarts,
+        }
