@@ -212,8 +212,9 @@ def test_realtime_telemetry_config_clock_diagnostics(run_sim, config_dir):
         assert d["U_F_m_s"] == pytest.approx(fr.U_F_m_s, rel=1e-9)
         assert set(d) == {
             "b_m", "omega_alpha_rad_s", "U_m_s", "U_inf_m_s", "V", "V_F", "U_F_m_s",
-            "omega_F_rad_s",
+            "omega_F_rad_s", "dt_s",
         }  # fmt: skip
+        assert d["dt_s"] == 0.001
 
         clocks = [ns(m.clock) for m in pr.msgs("/clock")]
         assert len(clocks) > 100 and all(c % (10 * DT_NS) == 0 for c in clocks)

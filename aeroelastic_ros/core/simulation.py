@@ -112,6 +112,7 @@ class SimulationCore:
         self.scheduler = EventScheduler(self.stepper, max_lead_s)
         self.k = 0  # index of the last sample integrated and returned
         self.generation = 0  # changes of U (the τ ↔ t mapping)
+        self._anchor = (self.t(), 0.0)  # (t_a, τ_a) of the current speed
         self.stopped: str | None = None
         self.counts = Counts()
         self.recomputed: list[tuple[str, float, float]] = []  # (id, t_start, τ_start) to report
@@ -133,6 +134,11 @@ class SimulationCore:
     def tau_per_s(self) -> float:
         return self.wing.U / self.wing.b
 
+    def tau_of(self, t: float) -> float:
+        """τ at sim time t under the current speed: τ_a + (t − t_a) U/b."""
+        t_a, tau_a = self._anchor
+        return tau_a + (t - t_a) * self.tau_per_s
+
     # ---- samples ------------------------------------------------------------------------
     def outputs(self) -> np.ndarray:
         return self.stepper.outputs()
@@ -143,13 +149,13 @@ class SimulationCore:
         if self.stopped:
             return None
         k1 = self.k + 1
-        t_now, t_next = self.t(), self.t(k1)
-        sch, g, rate = self.scheduler, self.generation, self.tau_per_s
+        t_next = self.t(k1)
+        sch, g = self.scheduler, self.generation
         if len(sch):
-            self._applied(sch.apply_due(t_next, True, t_now, rate, g))
+            self._applied(sch.apply_due(t_next, True, self.tau_of, g))
         x = self.stepper.advance()
         if len(sch):
-            self._applied(sch.apply_due(t_next, False, t_next, rate, g))
+            self._applied(sch.apply_due(t_next, False, self.tau_of, g))
         y = self.stepper.outputs()
         if not math.isfinite(float(y @ y + x @ x)):  # NaN, inf (or beyond 1e154)
             self.stopped = f"non-finite state at t = {t_next:.6f} s (sample not published)"
@@ -188,7 +194,7 @@ class SimulationCore:
         if self.stopped:
             verdict = Admission(False, "simulator stopped (amplitude limit); reset first")
         else:
-            verdict = self.scheduler.admit(ev, self.t(), self.tau_per_s, self.generation)
+            verdict = self.scheduler.admit(ev, self.t(), self.tau_of, self.generation)
         if verdict.accepted:
             self.counts.accepted += 1
         else:
@@ -207,6 +213,7 @@ class SimulationCore:
         if model is None or model.tau_w != self.stepper.model.tau_w:  # a gust came meanwhile
             model, disc = build(wing, self.stepper.model.tau_w), None
         self.stepper.set_model(model, self.h(wing), disc)
+        self._anchor = (self.t(), self.stepper.tau)
         self.wing = wing
         self.generation += 1
 

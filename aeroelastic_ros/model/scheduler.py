@@ -1,12 +1,14 @@
 """Pulse events in sim time: admission, and hand-over to a :class:`~.stepping.Stepper` at start.
 
 An event (``aeroelastic_ros/event@1``, :mod:`aeroelastic_ros.contracts`) starts at sim time
-``t_start`` (s); its load starts at τ_start = τ_now + (t_start − t_now) U/b (τ = U t / b), which
-is fixed on acceptance and recomputed at application if U changed in between. The admission
-rules (docs/interfaces.md): a start in the past or more than ``max_lead_s`` ahead is refused, an
-id is used once, and only one gust indicial function (one τ_w) may be active or pending at a
-time (the model carries one set of Küssner states). Rate limits and stopped simulators are the
-caller's business; this module holds no wall-clock state.
+``t_start`` (s); its load starts at τ_start = τ_a + (t_start − t_a) U/b (τ = U t / b), where
+(t_a, τ_a) is the anchor of the current speed (the last change of U). τ_start thus depends on
+t_start alone, not on when the event was accepted (a live run and an offline flight of the same
+schedule give the same bits), and it is recomputed at application if U changed in between.
+The admission rules (docs/interfaces.md): a start in the past or more than ``max_lead_s``
+ahead is refused, an id is used once, and only one gust indicial function (one τ_w) may be
+active or pending at a time (the model carries one set of Küssner states). Rate limits and
+stopped simulators are the caller's business; this module holds no wall-clock state.
 """
 
 from __future__ import annotations
@@ -78,10 +80,11 @@ class EventScheduler:
         active = {ld.tau_w for ld in self.stepper.loads.loads if ld.tau_w is not None}
         return active | {_tau_w(e) for _, _, e, _, _ in self._pending if _tau_w(e) is not None}
 
-    def admit(self, ev, t_now: float, tau_per_s: float, generation: int = 0) -> Admission:
+    def admit(self, ev, t_now: float, tau_of, generation: int = 0) -> Admission:
         """Accept ``ev`` (start ``ev.t_start``, or now if None) or say why not.
 
-        ``t_now`` is the sim time of the stepper's current τ; ``tau_per_s`` = U/b.
+        ``t_now`` is the sim time of the stepper's current τ; ``tau_of(t)`` maps sim time to τ
+        at the current speed.
         """
         if ev.id in self._ids:
             return Admission(False, f"duplicate id '{ev.id}'")
@@ -105,7 +108,7 @@ class EventScheduler:
                     f"gust with tau_w = {tw:g} while a gust with tau_w = {min(others):g} is "
                     "active or pending; reset first",
                 )
-        tau_start = self.stepper.tau + (t_start - t_now) * tau_per_s
+        tau_start = tau_of(t_start)
         heapq.heappush(self._pending, (t_start, self._seq, ev, tau_start, generation))
         self._seq += 1
         self._ids[ev.id] = None
@@ -114,7 +117,7 @@ class EventScheduler:
         return Admission(True, "accepted", t_start, tau_start)
 
     def apply_due(
-        self, t_next: float, strict: bool, t_now: float, tau_per_s: float, generation: int = 0
+        self, t_next: float, strict: bool, tau_of, generation: int = 0
     ) -> list[tuple[str, float, float]]:
         """Move the events starting before ``t_next`` (or at it, unless ``strict``) into the
         stepper. Returns (id, t_start, τ_start) of those whose τ_start was recomputed because
@@ -124,7 +127,7 @@ class EventScheduler:
         while p and (p[0][0] < t_next or (not strict and p[0][0] <= t_next)):
             t_start, _, ev, tau_start, gen = heapq.heappop(p)
             if gen != generation:
-                tau_start = self.stepper.tau + (t_start - t_now) * tau_per_s
+                tau_start = tau_of(t_start)
                 recomputed.append((ev.id, t_start, tau_start))
             self.stepper.add_load(to_load(ev, tau_start))  # τ_w clashes refused on admission
             self.applied += 1
