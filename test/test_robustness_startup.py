@@ -61,6 +61,8 @@ def simulator_cases(form: str):
             out += [(s.name, "nan", "non-finite"), (s.name, "20.0", "above")]
         elif s.kind == "bool":
             out += [(s.name, "abc", "wrong type"), (s.name, "5", "wrong type")]
+        elif s.kind == "str_array":
+            out += [(s.name, "5", "wrong type"), (s.name, "[1, 2]", "wrong type")]
     return out
 
 
@@ -83,11 +85,11 @@ def injector_cases():
 
 
 def monitor_cases():
-    from aeroelastic_ros.nodes.flutter_monitor import MONITOR_PARAMS, NODE_PARAMS
+    from aeroelastic_ros.core.monitor import MONITOR_SPECS
+    from aeroelastic_ros.nodes.flutter_monitor import NODE_SPECS
 
     out = []
-    table = {n: (lo, hi) for n, (_, lo, hi) in MONITOR_PARAMS.items()}
-    table.update({n: (lo, hi) for n, (_, _, lo, hi) in NODE_PARAMS.items()})
+    table = {n: (s.lo, s.hi) for n, s in {**MONITOR_SPECS, **NODE_SPECS}.items()}
     for name, (lo, hi) in table.items():
         if isinstance(lo, int) and isinstance(hi, int):
             out += [(name, str(lo - 1), "below"), (name, str(hi + 1), "above")]
@@ -310,15 +312,16 @@ def test_bad_parameter_at_start_is_refused(node, form, param, value, what, tmp_p
 
 def test_every_declared_parameter_has_start_cases():
     """The case lists cover every parameter each node declares (read from the node classes)."""
+    from aeroelastic_ros.core.monitor import MONITOR_SPECS
     from aeroelastic_ros.model.params import SPECS
-    from aeroelastic_ros.nodes.flutter_monitor import MONITOR_PARAMS, NODE_PARAMS
+    from aeroelastic_ros.nodes.flutter_monitor import NODE_SPECS as MONITOR_NODE_SPECS
     from aeroelastic_ros.nodes.pulse_injector import SCALARS, SCHEDULE_KEYS
     from aeroelastic_ros.nodes.simulator import NODE_SPECS
 
     declared = {
         "simulator": set(SPECS) | set(NODE_SPECS),
         "pulse_injector": set(SCALARS) | set(SCHEDULE_KEYS),
-        "flutter_monitor": set(MONITOR_PARAMS) | set(NODE_PARAMS),
+        "flutter_monitor": set(MONITOR_SPECS) | set(MONITOR_NODE_SPECS),
         "recorder": {"topics", "topic_regex", "output", "chunk_size", "compression"},
         "rerun_bridge": {"mode", "url", "rrd_path", "port", "flush_period_s", "phase_stride",
                          "color_by", "color_span_s", "window_s", "phase_window_s"},

@@ -11,17 +11,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small SVDs: threads only c
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from aeroelastic_ros.core.sweep_tracker import DecayWindow, SweepTracker, sweep_config  # noqa: E402
 from aeroelastic_ros.model.config import load_wing  # noqa: E402
 from aeroelastic_ros.model.flutter import flutter  # noqa: E402
 from aeroelastic_ros.model.statespace import build  # noqa: E402
-from aeroelastic_ros.model.sweep import (  # noqa: E402
-    DecayWindow,
-    SweepPredictor,
-    SweepTracker,
-    blast_decay,
-    sweep_config,
-    with_noise,
-)
+from aeroelastic_ros.model.sweep import SweepPredictor  # noqa: E402
+from aeroelastic_ros.model.synthetic import blast_decay, with_noise  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIGS = ("goland", "paper_section")

@@ -22,6 +22,7 @@ __all__ = [
     "read_joint_state",
     "read_point_stamped",
     "read_stamp",
+    "read_string",
 ]
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE
@@ -69,6 +70,12 @@ class TelemetryCDR:
             self._vector.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, N),
             self._wrench.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, lift, 0.0, -moment, 0.0),
         )  # fmt: skip
+
+
+def read_string(data: bytes) -> bytes:
+    """The UTF-8 bytes of a serialized std_msgs/String (length-prefixed, NUL-terminated)."""
+    (n,) = _U32.unpack_from(data, 4)
+    return data[8 : 8 + max(n - 1, 0)]
 
 
 def read_stamp(data: bytes) -> int:

@@ -14,7 +14,6 @@ Messages are taken raw and in bulk (one executor pass per batch, not per message
 
 from __future__ import annotations
 
-import struct
 import time
 from collections import OrderedDict
 
@@ -73,12 +72,6 @@ class EventIntake:
 
     def _on_lost(self, info) -> None:
         self.n["lost"] += int(info.total_count_change)
-
-    @staticmethod
-    def text_of(data: bytes) -> bytes:
-        """The UTF-8 bytes of a serialized std_msgs/String (length-prefixed, NUL-terminated)."""
-        (n,) = struct.unpack_from("<I", data, 4)
-        return data[8 : 8 + max(n - 1, 0)]
 
     def answer_malformed(self) -> bool:
         """Whether a malformed event still gets its refusal sent (else it is only counted)."""

@@ -31,6 +31,7 @@ from ..contracts import EventError, feedback, parse_event
 from ..core.flutter_points import FlutterPoints
 from ..core.pacing import Pacer, set_realtime
 from ..core.simulation import NODE_DYNAMIC, NODE_SPECS, Limits, SimulationCore
+from ..core.telemetry import read_string
 from ..model.params import SPECS
 from . import qos, ros_params, runner
 from .base import AeroNode, stamp
@@ -250,7 +251,7 @@ class Simulator(AeroNode):
         """A batch of raw wing/events messages, oldest first (:class:`EventIntake`)."""
         for data in batch:
             try:
-                ev = parse_event(self.intake.text_of(data))
+                ev = parse_event(read_string(data))
             except EventError as e:
                 if self.intake.answer_malformed():
                     self.get_logger().warning(f"event {e.event_id!r} refused: {e}")

@@ -1,0 +1,233 @@
+"""The flutter monitor without ROS: phase-space verdicts, the sweep's decays, loss accounting.
+
+Fed the serialized ``wing/phase`` samples in bulk (x = ξ, y = ξ', z = N, stamp = sim time), the
+``wing/config`` documents, and the events and their feedback, :class:`MonitorCore`
+
+* runs a :class:`~aeroelastic_ros.model.phase_space.PhaseSpaceMonitor` (reset at every new
+  configuration, with 2π/ω_F as its first period guess; samples stamped before the configuration
+  belong to the old one and are dropped);
+* gathers the free decay after each accepted pulse (:mod:`.sweep_tracker`) for identification;
+* counts every stream against its stamps (:class:`~.telemetry.StampCounter`): what was lost
+  between publisher and monitor is on ``/diagnostics``.
+
+A ring of the latest samples lets a configuration or a pulse acceptance that is handled after
+the samples it concerns (they come on different topics) still see them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+
+import numpy as np
+
+from ..contracts import EventError, WingConfig, parse_config, parse_event, parse_feedback
+from ..model.params import Spec
+from ..model.phase_space import MonitorParams, PhaseSpaceMonitor
+from .sweep_tracker import DecayWindow, SweepTracker
+from .telemetry import StampCounter, read_joint_state, read_point_stamped
+
+__all__ = ["MONITOR_SPECS", "MonitorCore", "monitor_params"]
+
+_TABLE = {  # MonitorParams field -> (description, low, high); defaults are MonitorParams' own
+    "zeta_threshold": ("|zeta| needed beyond significance for a stable/unstable call", 0.0, 0.5),
+    "significance": ("standard errors by which zeta must clear zero for that call", 0.0, 100.0),
+    "centre_band": ("centre: |zeta| + k*SE must stay inside this band", 1e-6, 0.5),
+    "centre_min_cycles": ("centre: the windows must cover this many cycles", 1.0, 100.0),
+    "window_half_cycles": ("envelope points (two per cycle) in the slope fit", 3, 1000),
+    "min_half_cycles": ("fewer envelope points than this: undetermined", 3, 1000),
+    "fast_half_cycles": ("growth is also tested on just the latest this many points", 3, 1000),
+    "period_tolerance": ("relative spread of periods above which modes are mixed", 1e-3, 10.0),
+    "quiet_amplitude": ("absolute floor on the amplitude of xi (-)", 1e-300, 1e6),
+    "quiet_snr": ("amplitude below quiet_snr x its noise standard error: quiet", 0.0, 1e6),
+    "max_point_se": ("envelope points less certain than this (relative) are unused", 1e-6, 1e6),
+    "hysteresis_rel": ("an extreme needs a reversal of this fraction of the last swing", 0.0, 0.99),
+    "hysteresis_sigma": ("... and of this many noise standard deviations", 0.0, 100.0),
+    "smoothing_ratio": ("trigger low-pass cut-off over the cycle frequency", 1.0, 1e6),
+    "initial_period_s": ("period assumed before one is measured (s)", 1e-4, 1e4),
+    "min_period_s": ("shorter cycles are noise and ignored (s)", 1e-6, 1e4),
+    "max_period_s": ("longer cycles restart the history (s)", 1e-3, 1e6),
+    "max_gap_s": ("a gap between samples longer than this restarts the monitor (s)", 1e-6, 1e6),
+    "stale_periods": ("no extreme for this many periods: quiet", 1.0, 1e6),
+    "noise_memory_samples": ("time constant of the noise estimate (samples)", 1.0, 1e9),
+    "max_fit_samples": ("longer windows are fitted on every k-th sample", 16, 10**7),
+    "pencil_order": ("exponentials in the matrix-pencil check of a growth call", 2, 16),
+    "mix_ratio": ("a second mode this strong forbids a growth call on few points", 1e-6, 10.0),
+    "pencil_samples_per_period": ("decimation of the matrix-pencil check", 6.0, 200.0),
+}
+_DEFAULTS = MonitorParams()
+MONITOR_SPECS: dict[str, Spec] = {
+    name: Spec(name, "int" if isinstance(lo, int) and isinstance(hi, int) else "float", desc,
+               "-", lo, hi, default=getattr(_DEFAULTS, name))
+    for name, (desc, lo, hi) in _TABLE.items()
+}  # fmt: skip
+"""The phase-space monitor's parameters (all may change at run time)."""
+
+RING = 4096  # samples kept for late configurations and acceptances (4 s at 1 kHz)
+CHUNK = 50  # samples judged at once: a change of verdict is reported within 50 ms of sim time
+
+
+def monitor_params(values: dict) -> MonitorParams:
+    """MonitorParams from {name: value}; ValueError with a one-line reason if inconsistent."""
+    names = {f.name for f in fields(MonitorParams)}
+    return MonitorParams(**{k: v for k, v in values.items() if k in names})
+
+
+class _Ring:
+    """The latest samples of one stream: stamps (ns) and columns."""
+
+    def __init__(self, width: int):
+        self.t = np.zeros(0, dtype=np.int64)
+        self.v = np.zeros((0, width))
+
+    def push(self, t: np.ndarray, v: np.ndarray) -> None:
+        self.t = np.concatenate([self.t, t])[-RING:]
+        self.v = np.concatenate([self.v, v])[-RING:]
+
+    def since(self, t_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        """The latest run of samples stamped at or after ``t_ns`` (after the last one before)."""
+        before = np.flatnonzero(self.t < t_ns)
+        i = int(before[-1]) + 1 if before.size else 0
+        return self.t[i:], self.v[i:]
+
+
+class MonitorCore:
+    """See the module docstring. ``params`` are MonitorParams values by name."""
+
+    def __init__(self, params: dict, decay_s: float = 1.5, min_decay_s: float = 0.5):
+        self.params = monitor_params(params)
+        self.mon = PhaseSpaceMonitor(self.params)
+        self.tracker = SweepTracker(decay_s, min(min_decay_s, decay_s))
+        self.config: WingConfig | None = None
+        self.t_config_ns = -(1 << 62)
+        self.phase = StampCounter()
+        self.alpha = StampCounter()
+        self.counts = {"dropped_old_samples": 0, "bad_config": 0, "resets": 0, "bad_events": 0}
+        self._ring, self._ring_alpha = _Ring(3), _Ring(1)
+        self.errors: list[str] = []
+
+    # ---- configuration ------------------------------------------------------------------
+    def set_params(self, params: dict) -> None:
+        self.params = monitor_params(params)
+        self.reset("parameters changed")
+
+    def reset(self, why: str) -> str:
+        """A fresh phase-space monitor (its counters kept), fed the samples of the current
+        configuration again; returns the log line."""
+        params = self.params
+        guess = self.config.period_guess if self.config else None
+        if guess is not None:
+            params = replace(params, initial_period_s=min(max(guess, params.min_period_s),
+                                                          params.max_period_s))  # fmt: skip
+        counts = (self.mon.rejected, self.mon.restarts)
+        self.mon = PhaseSpaceMonitor(params)
+        self.mon.rejected, self.mon.restarts = counts
+        self.counts["resets"] += 1
+        t, v = self._ring.since(self.t_config_ns + 1)  # the config's own sample is the old one's
+        if t.size:
+            self.mon.update(t * 1e-9, v[:, 0], v[:, 1], v[:, 2])
+        return f"monitor reset: {why}"
+
+    def on_config(self, text) -> tuple[str | None, DecayWindow | None, bool]:
+        """(log line or None if nothing changed, a window this closed, whether a new sweep
+        starts). A bad document is counted and logged, and changes nothing."""
+        try:
+            cfg = parse_config(text)
+        except ValueError as e:
+            self.counts["bad_config"] += 1
+            return f"wing/config ignored: {str(e).splitlines()[0]}", None, False
+        if self.config is not None and cfg.key == self.config.key:
+            return None, None, False
+        done, new_sweep = self.tracker.on_config(cfg)
+        self.config = cfg
+        self.t_config_ns = round(cfg.stamp * 1e9)
+        self.phase.dt_ns = self.alpha.dt_ns = cfg.dt_ns
+        return self.reset(f"configuration of t = {cfg.stamp:.6g} s"), done, new_sweep
+
+    # ---- pulses -------------------------------------------------------------------------
+    def _backfill(self, window: DecayWindow | None) -> DecayWindow | None:
+        """Give a newly opened window the samples already seen (a late acceptance)."""
+        w = self.tracker.window
+        if w is None or w is window:
+            return None
+        t, v = self._ring.since(round(w.t_from * 1e9))
+        ta, va = self._ring_alpha.since(round(w.t_from * 1e9))
+        if ta.size:
+            w.add_batch(ta, va[:, 0], alpha=True)
+        return self.tracker.on_batch(t, v[:, 0]) if t.size else None
+
+    def on_event(self, text) -> list[DecayWindow]:
+        try:
+            ev = parse_event(text)
+        except EventError:
+            self.counts["bad_events"] += 1  # the simulator tells the sender why
+            return []
+        before = self.tracker.window
+        done = self.tracker.on_event(ev.kind, ev.id, ev.tau_p)
+        return [w for w in (done, self._backfill(before)) if w is not None]
+
+    def on_feedback(self, text) -> list[DecayWindow]:
+        try:
+            fb = parse_feedback(text)
+        except ValueError:
+            return []
+        before = self.tracker.window
+        done = self.tracker.on_feedback(fb.id, fb.accepted, fb.t_start)
+        return [w for w in (done, self._backfill(before)) if w is not None]
+
+    # ---- samples ------------------------------------------------------------------------
+    def on_phase(self, batch: list[bytes]) -> tuple[list, list, DecayWindow | None]:
+        """Serialized PointStamped samples, oldest first: (cycle estimates completed, the
+        monitor's state at each change of verdict, a decay window completed or None)."""
+        if not batch:
+            return [], [], None
+        rows = [read_point_stamped(b) for b in batch]
+        t = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
+        for s in t.tolist():
+            self.phase.add(s)
+        v = np.array([r[1:] for r in rows], dtype=float)
+        new = t >= self.t_config_ns
+        self.counts["dropped_old_samples"] += int(t.size - new.sum())
+        t, v = t[new], v[new]
+        self._ring.push(t, v)
+        if t.size == 0:
+            return [], [], None
+        est, changes = [], []
+        for i in range(0, t.size, CHUNK):  # a verdict is reported at the chunk it changed in
+            c = slice(i, i + CHUNK)
+            before = self.mon.verdict
+            try:
+                est += self.mon.update(t[c] * 1e-9, v[c, 0], v[c, 1], v[c, 2])
+            except Exception as e:  # a monitor bug must not take the safety node down
+                self.errors.append(self.reset(f"internal error: {e}"))
+            if self.mon.verdict != before:
+                changes.append(self.mon.state())
+        est = [e for e in est if e.section == "max" and math.isfinite(e.zeta)
+               and math.isfinite(e.omega_rad_s)]  # fmt: skip
+        ok = np.isfinite(v[:, 0])
+        return est, changes, self.tracker.on_batch(t[ok], v[ok, 0])
+
+    def on_joint_states(self, batch: list[bytes]) -> None:
+        """Serialized JointState samples: α (the joint named "pitch", else the second)."""
+        if not batch:
+            return
+        ts, al = [], []
+        for b in batch:
+            stamp, names, pos, _, _ = read_joint_state(b)
+            i = names.index("pitch") if "pitch" in names else 1
+            self.alpha.add(stamp)
+            if len(pos) > i and math.isfinite(pos[i]):
+                ts.append(stamp)
+                al.append(pos[i])
+        t, a = np.array(ts, dtype=np.int64), np.array(al, dtype=float)
+        self._ring_alpha.push(t, a[:, None])
+        if self.tracker.window is not None and t.size:
+            self.tracker.window.add_batch(t, a, alpha=True)
+
+    # ---- state ----------------------------------------------------------------------------
+    def stream_values(self) -> dict:
+        """Loss accounting of the input streams, for /diagnostics."""
+        out = self.phase.as_dict("phase_")
+        if self.alpha.received:
+            out.update(self.alpha.as_dict("joint_states_"))
+        return out
