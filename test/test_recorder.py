@@ -340,7 +340,10 @@ def test_file_layout_is_rosbag2s(recording):
     # Flushed every 0.5 s of wall time. A recorder starved of CPU by other processes can stretch
     # one chunk; more than one chunk over 1 s (or any over 3 s) means the flush timer is broken.
     assert sum(span > 1.0 for span in spans) <= 1 and max(spans) < 3.0, spans
-    assert all(log == pub for log, pub in times)  # no send time from the EventsExecutor
+    # publish_time is the send time DDS reports, log_time the receive time (rosbag2's meaning)
+    assert all(pub <= log for log, pub in times)
+    lat = sorted(log - pub for log, pub in times)
+    assert lat[len(lat) // 2] < 50_000_000  # median delivery well under 50 ms
     assert all(0 < log < 2**63 for log, _ in times)
 
 
@@ -486,8 +489,9 @@ def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_e
     [
         ("under_a_file", [], "cannot write the bag"),
         ("exists", [], "already exists"),
-        ("bad_compression", ["compression:=gzip"], "compression must be one of"),
-        ("bad_chunk", ["chunk_size:=0"], "chunk_size must be a positive"),
+        # the house's one refusal (the Spec table): name, value, allowed range
+        ("bad_compression", ["compression:=gzip"], "'compression' = 'gzip' is invalid: allowed"),
+        ("bad_chunk", ["chunk_size:=0"], "'chunk_size' = 0 is invalid: allowed [1,"),
         ("bad_regex", ["topic_regex:='('"], "is not a regular expression"),
     ],
 )

@@ -114,6 +114,8 @@ def test_bridge_writes_rrd_from_dds(node, tmp_path, ros_env):
             "phase_stride:=1",
             "-p",
             "flush_period_s:=0.05",
+            "-p",
+            "series_hz:=100000",  # every sample: the rows are compared below
         ],
         env=ros_env,
         stdout=subprocess.PIPE,

@@ -143,6 +143,20 @@ class AeroNode(Node):
                 out.append(got[0])
         return out
 
+    @staticmethod
+    def take_with_info(sub, limit: int = 1 << 20) -> list[tuple[bytes, dict]]:
+        """As :meth:`take`, with each message's info (``source_timestamp``,
+        ``received_timestamp`` in ns, sequence numbers)."""
+        out: list = []
+        with sub.handle:
+            take = sub.handle.take_message
+            while len(out) < limit:
+                got = take(sub.msg_type, True)
+                if got is None:
+                    break
+                out.append(got)
+        return out
+
 
 def _never(_msg) -> None:  # the callback of a polled subscription, which no executor runs
     raise AssertionError("a polled subscription was executed")

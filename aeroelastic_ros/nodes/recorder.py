@@ -1,51 +1,57 @@
 """recorder: raw (serialized CDR) subscriptions to the project's topics, written to an MCAP bag.
 
-Topics are discovered from the ROS graph every half second, so topics that appear later (a
-restarted simulator) are picked up. The open chunk is closed twice a second, so a killed
-recorder leaves a file readable up to its last complete chunk; Ctrl-C / SIGTERM finish the file.
+Topics are discovered from the ROS graph every half second (a restarted simulator's are picked
+up). Every subscription is polled: a timer takes everything queued every ``DRAIN_PERIOD_S`` and
+writes it, so 4 kHz of telemetry costs no executor pass per message. ``log_time`` is the
+recorder's clock at the take (sim time under ``use_sim_time``, as ``ros2 bag record
+--use-sim-time``), else the receive time DDS reports; ``publish_time`` is the send time. The
+telemetry topics are counted against their stamps (``/diagnostics``: received, lost). The open
+chunk is closed twice a second, so a killed recorder leaves a file readable up to its last
+complete chunk; SIGINT / SIGTERM finish the bag.
 """
+
+from __future__ import annotations
 
 import datetime
 import os
 import re
 import signal
 import sys
-import threading
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
-from rclpy.experimental import EventsExecutor
-from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
+from ..bag import definitions
+from ..bag.qos import subscription_qos
+from ..bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from ..contracts import parse_config
+from ..core.telemetry import StampCounter, read_stamp, read_string
+from ..model.params import Spec
+from . import qos, runner
+from .base import AeroNode
 
-from aeroelastic_ros.bag import definitions
-from aeroelastic_ros.bag.qos import subscription_qos
-from aeroelastic_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
-from aeroelastic_ros.nodes import runner
-
-# docs/interfaces.md, every topic except /clock.
-DEFAULT_TOPICS = [
-    "/wing/joint_states",
-    "/wing/phase",
-    "/wing/load_factor",
-    "/wing/aero_load",
-    "/wing/config",
-    "/wing/events",
-    "/wing/event_feedback",
-    "/wing/flutter_estimate",
-    "/wing/flutter_prediction",
-    "/diagnostics",
-]
-DEFAULT_REGEX = "/wing/.*"
+DEFAULT_TOPICS = [*qos.TELEMETRY_TOPICS, qos.CONFIG, qos.EVENTS_TOPIC, qos.FEEDBACK,
+                  qos.ESTIMATE, qos.PREDICTION, qos.DIAGNOSTICS_TOPIC]  # fmt: skip
+"""docs/interfaces.md, every topic except /clock (names relative to the node's namespace)."""
 SUBSCRIPTION_DEPTH = 10000
+DRAIN_PERIOD_S = 0.05
 DISCOVERY_PERIOD_S = 0.5
 FLUSH_PERIOD_S = 0.5
-DIAGNOSTICS_PERIOD_S = 1.0
-STATUS_NAME = "recorder: bag"
+STATUS_TASK = "bag"
+
+NODE_SPECS: dict[str, Spec] = {
+    s.name: s
+    for s in [
+        Spec("topics", "str_array", "exact topic names to record (plus those matching "
+             "topic_regex; relative names are in the node's namespace)", default=DEFAULT_TOPICS),
+        Spec("topic_regex", "str", "record every topic whose full name matches this regex ('' = "
+             "none; a relative one is in the node's namespace)", default="wing/.*"),
+        Spec("output", "str", "bag path ('' = bags/<UTC timestamp>.mcap; a folder: a bag in "
+             "it)", default=""),
+        Spec("chunk_size", "int", "uncompressed bytes per chunk (a chunk is also closed every "
+             "0.5 s)", "B", 1, 1 << 31, default=DEFAULT_CHUNK_SIZE),
+        Spec("compression", "choice", "chunk compression", choices=tuple(sorted(COMPRESSIONS)),
+             default="zstd"),
+    ]
+}  # fmt: skip
 
 
 class ConfigError(ValueError):
@@ -68,84 +74,47 @@ def resolve_output(output: str) -> str:
     return output
 
 
-class Recorder(Node):
+class Recorder(AeroNode):
     """Subscribes raw to every selected topic as it appears and writes what arrives."""
 
     def __init__(self):
-        super().__init__("recorder")
         try:
-            topics = self._declare(
-                "topics",
-                DEFAULT_TOPICS,
-                ParameterType.PARAMETER_STRING_ARRAY,
-                "exact topic names to record (plus those matching topic_regex)",
-            )
-            regex = self._declare(
-                "topic_regex",
-                DEFAULT_REGEX,
-                ParameterType.PARAMETER_STRING,
-                "record every topic whose full name matches this regex ('' = none)",
-            )
-            output = self._declare(
-                "output",
-                "",
-                ParameterType.PARAMETER_STRING,
-                "bag file path ('' = bags/<UTC timestamp>.mcap; a folder: a file in it)",
-            )
-            chunk_size = self._declare(
-                "chunk_size",
-                DEFAULT_CHUNK_SIZE,
-                ParameterType.PARAMETER_INTEGER,
-                "uncompressed bytes per chunk (a chunk is also closed every 0.5 s)",
-            )
-            compression = self._declare(
-                "compression",
-                "zstd",
-                ParameterType.PARAMETER_STRING,
-                "chunk compression: " + ", ".join(sorted(COMPRESSIONS)),
-            )
-        except ParameterException as exc:
-            raise ConfigError(f"bad parameter: {exc}") from None
-        refusal = runner.unknown_keys(self, self._parameters)
-        if refusal:
-            raise ConfigError(refusal)
+            super().__init__("recorder", NODE_SPECS)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        p, ns = self.p, self.get_namespace().rstrip("/")
+        self._topics = {self.resolve_topic_name(t) for t in p["topics"]}
+        regex = p["topic_regex"]
+        if regex and not regex.startswith("/"):
+            regex = re.escape(ns) + "/" + regex
         try:
             self._regex = re.compile(regex) if regex else None
         except re.error as exc:
             raise ConfigError(f"topic_regex {regex!r} is not a regular expression: {exc}") from None
-        if chunk_size <= 0:
-            raise ConfigError(f"chunk_size must be a positive number of bytes, not {chunk_size}")
-        if compression not in COMPRESSIONS:
-            raise ConfigError(
-                f"compression must be one of {', '.join(sorted(COMPRESSIONS))}, not {compression!r}"
-            )
-        self._topics = set(topics)
-        path = resolve_output(output)
+        path = resolve_output(p["output"])
         try:
-            parent = os.path.dirname(os.path.abspath(path))
-            os.makedirs(parent, exist_ok=True)
-            self.writer = BagWriter(path, chunk_size=chunk_size, compression=compression)
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+            self.writer = BagWriter(path, chunk_size=p["chunk_size"], compression=p["compression"])
         except FileExistsError:
             raise ConfigError(f"output {path} already exists; not overwriting it") from None
         except OSError as exc:
             raise ConfigError(f"cannot write the bag {path}: {exc.strerror or exc}") from None
-        self._channels: dict[str, int] = {}
-        self._recording: dict[str, object] = {}
+        self._subs: dict[str, tuple] = {}  # topic -> (subscription, channel id)
         self._skipped: set[str] = set()
         self._error_logged = False
         self.received = 0
-        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.finished = False
+        self._config_topic = self.resolve_topic_name(qos.CONFIG)
+        self.counters = {self.resolve_topic_name(t): StampCounter() for t in qos.TELEMETRY_TOPICS}
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording to {path}")
 
-    def _declare(self, name, default, ptype, description):
-        descriptor = ParameterDescriptor(type=ptype, description=description, read_only=True)
-        return self.declare_parameter(name, default, descriptor).value
-
     def start(self) -> None:
-        """Begin discovery, periodic chunk flushing and diagnostics."""
-        self.create_timer(DISCOVERY_PERIOD_S, self.discover)
-        self.create_timer(FLUSH_PERIOD_S, self._flush)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        """Begin discovery, draining, chunk flushing and diagnostics."""
+        self.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=self.steady)
+        self.create_timer(DRAIN_PERIOD_S, self.drain, clock=self.steady)
+        self.create_timer(FLUSH_PERIOD_S, self._flush, clock=self.steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self.steady)
         self.discover()
 
     def selected(self, topic: str) -> bool:
@@ -154,16 +123,14 @@ class Recorder(Node):
     def discover(self) -> None:
         """Subscribe to every selected topic that has a publisher and no subscription yet."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recording or topic in self._skipped or not self.selected(topic):
+            if topic in self._subs or topic in self._skipped or not self.selected(topic):
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:
                 continue  # the offered QoS is not known until a publisher shows up
             type_name = types[0]
             if len(types) > 1:
-                self.get_logger().warning(
-                    f"{topic} has several types {types}; recording {type_name}"
-                )
+                self.get_logger().warning(f"{topic} has types {types}; recording {type_name}")
             offers = [p.qos_profile for p in publishers if p.topic_type == type_name]
             try:
                 msg_type = definitions.message_class(type_name)
@@ -172,26 +139,39 @@ class Recorder(Node):
                 self.get_logger().error(f"not recording {topic}: {exc}")
                 self._skipped.add(topic)
                 continue
-            self._channels[topic] = channel
-            self._recording[topic] = self.create_subscription(
-                msg_type,
-                topic,
-                self._make_callback(channel),
-                subscription_qos(offers, SUBSCRIPTION_DEPTH),
-                raw=True,
+            sub = self.create_polled_subscription(
+                msg_type, topic, subscription_qos(offers, SUBSCRIPTION_DEPTH)
             )
+            self._subs[topic] = (sub, channel)
             self.get_logger().info(f"recording {topic} ({type_name})")
 
-    def _make_callback(self, channel: int):
+    def drain(self) -> None:
+        """Write everything the subscriptions hold."""
+        now = self.get_clock().now().nanoseconds if self._sim_time else None
         write = self.writer.write
+        for topic, (sub, channel) in list(self._subs.items()):
+            got = self.take_with_info(sub)
+            if not got:
+                continue
+            self.received += len(got)
+            count = self.counters.get(topic)
+            for data, info in got:
+                if count is not None:
+                    count.add(read_stamp(data))
+                log = now if now is not None else info["received_timestamp"]
+                if not write(channel, data, log, info["source_timestamp"]):
+                    self._report_failure()
+                    break
+            if topic == self._config_topic:
+                self._on_config(got[-1][0])
 
-        def on_message(data: bytes) -> None:
-            now = time.time_ns()  # rclpy's EventsExecutor gives no message info: send = receive
-            self.received += 1
-            if not write(channel, data, now, now):
-                self._report_failure()
-
-        return on_message
+    def _on_config(self, data: bytes) -> None:
+        try:
+            dt_ns = parse_config(read_string(data)).dt_ns
+        except ValueError:
+            return
+        for c in self.counters.values():
+            c.dt_ns = dt_ns or c.dt_ns
 
     def _report_failure(self) -> None:
         if self.writer.error and not self._error_logged:
@@ -205,48 +185,31 @@ class Recorder(Node):
         if not self.writer.flush():
             self._report_failure()
 
-    def status(self) -> DiagnosticStatus:
-        """The ``recorder: bag`` status: ERROR once writing failed, WARN while nothing to record."""
+    def _publish_diagnostics(self) -> None:
         w = self.writer
         if w.error:
-            level, message = DiagnosticStatus.ERROR, f"recording stopped: {w.error}"
-        elif not self._recording:
-            level, message = DiagnosticStatus.WARN, "no topic to record yet"
+            level, message = "error", f"recording stopped: {w.error}"
+        elif not self._subs:
+            level, message = "warn", "no topic to record yet"
         else:
-            level, message = DiagnosticStatus.OK, f"recording {len(self._recording)} topics"
-        values = {
-            "messages_written": w.messages,
-            "payload_bytes": w.payload_bytes,
-            "bytes": w.file_bytes,
-            "file": os.path.abspath(w.path),
-            "topics": " ".join(sorted(self._recording)),
-        }
-        return DiagnosticStatus(
-            level=level,
-            name=STATUS_NAME,
-            message=message,
-            hardware_id="",
-            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()],
-        )
-
-    def _publish_diagnostics(self) -> None:
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        msg.status = [self.status()]
-        self._diagnostics.publish(msg)
-
-    def drain(self, executor, idle_s: float = 0.05, limit_s: float = 1.0) -> None:
-        """Write what DDS has already delivered: spin until no message for ``idle_s``."""
-        end = time.monotonic() + limit_s
-        last, count = time.monotonic(), self.received
-        while time.monotonic() < end and time.monotonic() - last < idle_s:
-            executor.spin_once(timeout_sec=idle_s / 5)
-            if self.received != count:
-                last, count = time.monotonic(), self.received
+            level, message = "ok", f"recording {len(self._subs)} topics"
+        values = {"messages_written": w.messages, "payload_bytes": w.payload_bytes,
+                  "bytes": w.file_bytes, "file": os.path.abspath(w.path),
+                  "topics": " ".join(sorted(self._subs))}  # fmt: skip
+        for topic, c in self.counters.items():
+            values.update(c.as_dict(f"{topic.rsplit('/', 1)[-1]}_"))
+        self.publish_status(self.status(STATUS_TASK, level, message, values))
 
     def close(self) -> bool:
-        """Finish the bag (summary section). True if the file is complete."""
-        finished = self.writer.close()
+        """Write what is still queued and finish the bag (summary section). True if complete."""
+        end = time.monotonic() + 1.0  # what DDS is still delivering: until 50 ms without any
+        while time.monotonic() < end:
+            before = self.received
+            self.drain()
+            if self.received == before:
+                break
+            time.sleep(0.05)
+        finished = self.finished = self.writer.close()
         w = self.writer
         if finished:
             self.get_logger().info(f"closed {w.path}: {w.messages} messages, {w.file_bytes} bytes")
@@ -255,55 +218,18 @@ class Recorder(Node):
         return finished
 
 
-def _complete(future: Future, value) -> None:
-    if not future.done():
-        future.set_result(value)
-
-
 def main(args=None) -> int:
     """Console entry point ``recorder``.
 
     Exit 0 when stopped by SIGINT/SIGTERM with a finished bag, 1 if writing had failed (the file
     then ends at its last complete chunk), 2 on a configuration error (nothing subscribed).
     """
-    stop = []
-    stopped = Future()  # completes on the first signal: ends the C++ spin below at once
-
-    def request_stop(signum, frame):
-        stop.append(signum)
-        # Not completed inside the handler, which may have interrupted this thread while it
-        # holds the future's lock (the spin adds and removes a done-callback every 0.1 s).
-        threading.Thread(target=_complete, args=(stopped, signum), daemon=True).start()
-
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
-    if runner.STOP.is_set():  # stopped while the entry point imported this module
-        return 0
     # A file-size limit then fails writes like a full disk instead of killing the process.
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-    if not runner.init("recorder", args, signal_handler_options=SignalHandlerOptions.NO):
-        return 2
-    try:
-        try:
-            node = Recorder()
-        except ConfigError as exc:
-            print(f"recorder: {exc}", file=sys.stderr, flush=True)
-            return 2
-        executor = EventsExecutor()
-        executor.add_node(node)
-        node.start()
-        finished = False
-        try:
-            while not stop:  # in C++ 0.1 s at a time, not one Python call per message
-                executor.spin_until_future_complete(stopped, timeout_sec=0.1)
-            node.drain(executor)
-        finally:
-            finished = node.close()
-            executor.remove_node(node)
-            node.destroy_node()
-        return 0 if finished else 1
-    finally:
-        rclpy.try_shutdown()
+    rc, node = runner.run_node("recorder", args, Recorder, refused=(ConfigError,),
+                               describe=str, on_start=Recorder.start, on_stop=Recorder.close,
+                               exit_code=lambda n: 0 if n.finished else 1)  # fmt: skip
+    return rc
 
 
 if __name__ == "__main__":

@@ -1,74 +1,55 @@
 """rerun_bridge: the live wing telemetry in rerun (time series, phase portrait, V-g / V-ω).
 
-Subscribes to the interface topics (docs/interfaces.md), telemetry best effort (REP 2003), the
-latched ``/wing/config`` and ``/wing/flutter_prediction`` reliable + transient_local; buffers the
-samples and logs them in bulk every ``flush_period_s`` (``rr.send_columns``).
+A thin shell around :class:`~aeroelastic_ros.viz.collector.Collector`: ``wing/joint_states`` and
+``wing/phase`` are taken in bulk (reliable, every sample, counted against its stamps) every
+``flush_period_s`` and logged as columns (``rr.send_columns``), the series decimated to
+``series_hz`` min/max points per second (what a screen shows; the bag keeps every sample);
+``wing/flutter_estimate``, ``wing/flutter_prediction``, ``wing/config`` and ``/diagnostics``
+arrive as messages.
 
-Parameters: ``mode`` spawn | grpc | save | serve, ``url`` (grpc), ``rrd_path`` (save), ``port``
-(spawn, serve: 127.0.0.1 only), ``flush_period_s``, ``phase_stride`` (keep every n-th point of
-the 3-D line), ``color_by`` time | verdict, ``color_span_s`` (time colouring ramp length),
-``window_s`` / ``phase_window_s`` (seconds shown before the time cursor in the series / the
-phase portrait; 0 = the whole run).
+Parameters: ``mode`` spawn | grpc | save | serve (spawn without a display falls back to save,
+saying so in one line), ``url`` (grpc), ``rrd_path`` (save), ``port`` (spawn, serve: 127.0.0.1
+only), ``flush_period_s``, ``series_hz``, ``phase_stride``, ``color_by`` time | verdict,
+``color_span_s``, ``window_s`` / ``phase_window_s`` (seconds shown before the time cursor).
 """
 
 from __future__ import annotations
 
+import datetime
+import os
 import sys
 
-import rclpy
+import numpy as np
 import rerun as rr
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, Vector3Stamped
-from rclpy.node import Node
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-)
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from ..contracts import parse_config
+from ..core.telemetry import StampCounter, read_joint_state, read_point_stamped
 from ..model.params import Spec
 from ..viz.blueprint import make_blueprint
 from ..viz.collector import Collector
 from ..viz.sinks import MODES, close_sink, open_sink
-from . import ros_params, runner
-
-# SensorDataQoS policies (best effort, volatile) with room for ~1 s of 1 kHz samples.
-TELEMETRY_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
-)
-LATCHED_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-)
-SUBSCRIPTIONS = [
-    ("/wing/joint_states", JointState, TELEMETRY_QOS),
-    ("/wing/phase", PointStamped, TELEMETRY_QOS),
-    ("/wing/flutter_estimate", Vector3Stamped, TELEMETRY_QOS),
-    ("/diagnostics", DiagnosticArray, TELEMETRY_QOS),
-    ("/wing/config", String, LATCHED_QOS),
-    ("/wing/flutter_prediction", Vector3Stamped, LATCHED_QOS),
-]
-
+from . import qos, runner
+from .base import AeroNode
 
 NODE_SPECS: dict[str, Spec] = {
     s.name: s
     for s in [
-        Spec("mode", "choice", "where the recording goes", choices=MODES, default="spawn"),
+        Spec("mode", "choice", "where the recording goes (spawn without a display: save)",
+             choices=MODES, default="spawn"),
         Spec("url", "str", "gRPC address of a viewer or server (mode grpc)",
              default="rerun+http://127.0.0.1:9876/proxy"),
-        Spec("rrd_path", "str", ".rrd file to write (mode save)", default=""),
+        Spec("rrd_path", "str", ".rrd file to write (mode save; '' = bags/rerun-<UTC>.rrd)",
+             default=""),
         Spec("port", "int", "port on 127.0.0.1 (modes spawn, serve)", "-", 1, 65535,
              default=9876),
         Spec("flush_period_s", "float", "period of the bulk logging", "s", 0.005, 10.0,
-             default=0.05),
+             default=0.25),
+        Spec("series_hz", "float", "min/max points per second kept in the time series (what a "
+             "screen shows; the bag has every sample)", "1/s", 1.0, 1e5, default=200.0),
         Spec("phase_stride", "int", "keep every n-th sample in the 3-D line", "-", 1, 1000,
              default=4),
         Spec("color_by", "choice", "colour of the 3-D line", choices=("time", "verdict"),
@@ -81,85 +62,129 @@ NODE_SPECS: dict[str, Spec] = {
              "(0: all)", "s", 0, 1e6, default=0.0),
     ]
 }  # fmt: skip
+MESSAGES = [  # (topic, type, QoS, the Collector's name for it)
+    (qos.ESTIMATE, Vector3Stamped, qos.EVENTS, "/wing/flutter_estimate"),
+    (qos.DIAGNOSTICS_TOPIC, DiagnosticArray, qos.DIAGNOSTICS_IN, "/diagnostics"),
+    (qos.CONFIG, String, qos.LATCHED, "/wing/config"),
+    (qos.PREDICTION, Vector3Stamped, qos.LATCHED, "/wing/flutter_prediction"),
+]
 
 
-class RerunBridge(Node):
-    """Thin shell: ROS callbacks feed a Collector, a timer flushes it to the recording."""
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
-    def __init__(self, argv=None):
-        super().__init__("rerun_bridge")
-        p = ros_params.declare_specs(self, NODE_SPECS)
-        refusal = runner.unknown_keys(self, NODE_SPECS, argv)
-        if refusal:
-            raise ValueError(refusal)
+
+def default_rrd() -> str:
+    now = datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%SZ")
+    return os.path.join("bags", f"rerun-{now}.rrd")
+
+
+class RerunBridge(AeroNode):
+    """ROS side: bulk telemetry and messages into a Collector, flushed to the recording."""
+
+    def __init__(self):
+        super().__init__("rerun_bridge", NODE_SPECS)
+        p = self.p
         self.collector = Collector(
-            phase_stride=p["phase_stride"], color_by=p["color_by"], color_span_s=p["color_span_s"]
-        )
-        self.mode = p["mode"]
+            phase_stride=p["phase_stride"], color_by=p["color_by"],
+            color_span_s=p["color_span_s"], series_hz=p["series_hz"],
+        )  # fmt: skip
+        self.mode, rrd = p["mode"], p["rrd_path"]
+        if self.mode == "spawn" and not has_display():
+            self.mode, rrd = "save", rrd or default_rrd()
+            os.makedirs(os.path.dirname(os.path.abspath(rrd)), exist_ok=True)
+            self.get_logger().warning(f"no display (DISPLAY and WAYLAND_DISPLAY unset): saving "
+                                      f"to {rrd} instead; open it with `rerun {rrd}`")  # fmt: skip
+        elif self.mode == "save" and not rrd:
+            rrd = default_rrd()
+            os.makedirs(os.path.dirname(os.path.abspath(rrd)), exist_ok=True)
         self.rec = rr.RecordingStream("aeroelastic_ros")
         bp = make_blueprint(window_s=p["window_s"], phase_window_s=p["phase_window_s"])
-        self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=p["rrd_path"],
-                               port=p["port"])  # fmt: skip
+        self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=rrd, port=p["port"])
+        self.where = {"save": rrd, "grpc": p["url"]}.get(self.mode, f"127.0.0.1:{p['port']}")
         self.logged: dict[str, int] = {}
-        for topic, kind, qos in SUBSCRIPTIONS:
-            self.create_subscription(kind, topic, self._callback(topic), qos)
-        self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(p["flush_period_s"], self.flush)
-        self.create_timer(1.0, self._publish_diagnostics)
-        where = {"save": p["rrd_path"], "grpc": p["url"]}.get(self.mode, f"127.0.0.1:{p['port']}")
-        self.get_logger().info(f"logging to rerun ({self.mode}: {where})")
+        self.counters = {qos.JOINT_STATES: StampCounter(), qos.PHASE: StampCounter()}
+        self.joint_sub = self.create_polled_subscription(JointState, qos.JOINT_STATES,
+                                                         qos.TELEMETRY_IN)  # fmt: skip
+        self.phase_sub = self.create_polled_subscription(PointStamped, qos.PHASE, qos.TELEMETRY_IN)
+        for topic, kind, q, name in MESSAGES:
+            self.create_subscription(kind, topic, self._callback(name), q)
+        self.create_timer(p["flush_period_s"], self.flush, clock=self.steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self.steady)
+        self.get_logger().info(f"logging to rerun ({self.mode}: {self.where})")
 
-    def _callback(self, topic: str):
+    def _callback(self, name: str):
         def on_message(msg) -> None:
-            error = self.collector.add(topic, msg)
+            if name == "/wing/config":
+                try:
+                    dt_ns = parse_config(msg.data).dt_ns
+                except ValueError:
+                    dt_ns = None
+                for c in self.counters.values():
+                    c.dt_ns = dt_ns or c.dt_ns
+            error = self.collector.add(name, msg)
             if error:
                 self.get_logger().warning(error, throttle_duration_sec=5.0)
 
         return on_message
 
+    def _take_joint(self) -> None:
+        rows = [read_joint_state(b) for b in self.take(self.joint_sub)]
+        if not rows:
+            return
+        count = self.counters[qos.JOINT_STATES]
+        t, a, lift, moment = [], [], [], []
+        for stamp, names, pos, _, eff in rows:
+            count.add(stamp)
+            ip = names.index("pitch") if "pitch" in names else 1
+            ih = names.index("plunge") if "plunge" in names else 0
+            if len(pos) > ip:
+                t.append(stamp * 1e-9)
+                a.append(pos[ip])
+                ok = len(eff) > max(ih, ip)
+                lift.append(-eff[ih] if ok else np.nan)
+                moment.append(eff[ip] if ok else np.nan)
+        self.collector.add_joint_arrays(np.array(t), np.array(a), np.array(lift), np.array(moment))
+
+    def _take_phase(self) -> None:
+        rows = [read_point_stamped(b) for b in self.take(self.phase_sub)]
+        if not rows:
+            return
+        a = np.array(rows, dtype=float)
+        count = self.counters[qos.PHASE]
+        for stamp, *_ in rows:
+            count.add(stamp)
+        self.collector.add_phase_arrays(a[:, 0] * 1e-9, a[:, 1], a[:, 2], a[:, 3])
+
     def flush(self) -> None:
+        """Take the queued telemetry and log everything gathered."""
+        self._take_joint()
+        self._take_phase()
         for key, n in self.collector.flush(self.rec).items():
             self.logged[key] = self.logged.get(key, 0) + n
         while self.collector.errors:
             self.get_logger().warning(self.collector.errors.pop(0))
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.OK,
-            name="rerun_bridge: logging",
-            message=f"logging to rerun ({self.mode})",
-            hardware_id="rerun",
-        )
-        status.values = [
-            KeyValue(key=f"received {t}", value=str(n)) for t, n in self.collector.received.items()
-        ]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._diag.publish(msg)
+        values = {f"received {t}": n for t, n in self.collector.received.items()}
+        for topic, c in self.counters.items():
+            values.update(c.as_dict(f"{topic.rsplit('/', 1)[-1]}_"))
+        values.update({f"logged_{k}": v for k, v in sorted(self.logged.items())})
+        lost = sum(c.missing for c in self.counters.values())
+        level, msg = ("warn", f"{lost} samples lost") if lost else ("ok", "logging")
+        text = f"{msg} ({self.mode}: {self.where})"
+        self.publish_status(self.status("logging", level, text, values))
 
     def close(self) -> None:
-        """Log what is still buffered and close the recording (the .rrd gets its footer)."""
+        """Log what is still queued and close the recording (the .rrd gets its footer)."""
         self.flush()
         close_sink(self.rec, self._proc, self.mode)
-
-
-def _executor():
-    """The EventsExecutor where the wheels have it (spun with ``spin_once``: its ``spin()``
-    ignores the stop flag)."""
-    try:
-        from rclpy.experimental import EventsExecutor
-    except ImportError:
-        return rclpy.executors.SingleThreadedExecutor()
-    return EventsExecutor()
 
 
 def main(args=None) -> int:
     """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0); bad input exits 2
     with one line on stderr."""
-    return runner.run_node(
-        "rerun_bridge", args, lambda: RerunBridge(args), executor=_executor,
-        on_stop=RerunBridge.close,
-    )[0]  # fmt: skip
+    return runner.run_node("rerun_bridge", args, RerunBridge, on_stop=RerunBridge.close)[0]
 
 
 if __name__ == "__main__":

@@ -112,11 +112,12 @@ def spin(executor, stop: threading.Event, period_s: float = 0.1) -> None:
 
 
 def run_node(prog, argv, make_node, *, refused=(ValueError,), describe=None, executor=None,
-             on_start=None, on_stop=None):  # fmt: skip
+             on_start=None, on_stop=None, exit_code=None):  # fmt: skip
     """The ``main()`` of a node: :func:`init`, ``make_node()``, an executor (``executor()``,
     default a SingleThreadedExecutor), :func:`spin` until SIGINT/SIGTERM, then ``on_stop(node)``,
     the executor's and the node's shutdown. A ``refused`` exception is one line on stderr
-    (``describe(e)``, default its first line) and exit 2. Returns (exit code, node or None)."""
+    (``describe(e)``, default its first line) and exit 2; after a clean stop the exit code is
+    ``exit_code(node)`` (default 0). Returns (exit code, node or None)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -143,4 +144,4 @@ def run_node(prog, argv, make_node, *, refused=(ValueError,), describe=None, exe
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
-    return 0, node
+    return (exit_code(node) if exit_code else 0), node

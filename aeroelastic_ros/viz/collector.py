@@ -1,8 +1,13 @@
 """ROS messages -> arrays for the views, then logged in bulk: one path for live and bag data.
 
 ``Collector.add(topic, msg)`` accepts rclpy messages and the dynamic ones ``mcap_ros2`` decodes
-(same field names). ``flush(rec)`` logs everything gathered since the last flush with the
-functions of ``viz.logging`` and clears it; the live bridge flushes every ~50 ms, ``view`` once.
+(same field names); the live bridge hands over whole batches of telemetry as arrays
+(:meth:`Collector.add_joint_arrays`, :meth:`Collector.add_phase_arrays`). ``flush(rec)`` logs
+everything gathered since the last flush with the functions of ``viz.logging`` and clears it.
+
+With ``series_hz`` the 1 kHz time series are decimated to what a screen shows: in each bucket of
+2/series_hz seconds the minimum and the maximum are kept (the envelope of an oscillation and its
+peaks survive; every sample stays in the bag). ``view`` draws a bag at full resolution.
 """
 
 from __future__ import annotations
@@ -28,7 +33,26 @@ TOPICS = {
     "/wing/flutter_prediction": "geometry_msgs/msg/Vector3Stamped",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
+TOPIC_OF = {"joint": "/wing/joint_states", "phase": "/wing/phase"}
 STAMP_TOLERANCE_S = 10.0  # a diagnostics stamp farther than this from sim time is not sim time
+
+
+def envelope(t: np.ndarray, v: np.ndarray, bucket_s: float) -> np.ndarray:
+    """Indices (in time order) of the minimum and maximum of v in each bucket of ``bucket_s``
+    seconds of t (t increasing): a decimation that keeps every peak."""
+    ok = np.isfinite(v)
+    idx = np.flatnonzero(ok)
+    if idx.size <= 2:
+        return idx
+    b = np.floor(t[idx] / bucket_s).astype(np.int64)
+    starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+    ends = np.r_[starts[1:], idx.size]
+    vi = v[idx]
+    keep = []
+    for a, e in zip(starts.tolist(), ends.tolist(), strict=True):
+        seg = vi[a:e]
+        keep += [a + int(np.argmin(seg)), a + int(np.argmax(seg))]
+    return idx[np.unique(keep)]
 
 
 def stamp_s(msg) -> float:
@@ -55,11 +79,16 @@ class Collector:
         color_by: str = "time",
         color_span_s: float | None = 60.0,
         diagram: Callable[[dict, float | None], Diagram] = flutter_diagram,
+        series_hz: float | None = None,
     ):
         if color_by not in ("time", "verdict"):
             raise ValueError(f"color_by = {color_by!r} is invalid: allowed 'time' or 'verdict'")
         if int(phase_stride) < 1:
             raise ValueError(f"phase_stride = {phase_stride!r} is invalid: allowed >= 1")
+        if series_hz is not None and not (math.isfinite(series_hz) and series_hz > 0):
+            raise ValueError(f"series_hz = {series_hz!r} is invalid: allowed > 0")
+        self.series_hz = series_hz
+        self._cols: dict[str, list[np.ndarray]] = {}
         self.phase_stride = int(phase_stride)
         self.seg_len = int(seg_len)
         self.color_by = color_by
@@ -121,6 +150,24 @@ class Collector:
         self._sim(t)
         return None
 
+    def add_joint_arrays(self, t, alpha_rad, lift, moment) -> None:
+        """A batch of joint states: sim times (s), α (rad), lift and moment per span."""
+        self._cols.setdefault("joint", []).append(
+            np.column_stack([t, np.degrees(alpha_rad), lift, moment])
+        )
+        self.received[TOPIC_OF["joint"]] += len(t)
+        if len(t):
+            self._sim(float(np.min(t)))
+            self._sim(float(np.max(t)))
+
+    def add_phase_arrays(self, t, xi, xi_dot, N) -> None:
+        """A batch of phase points: sim times (s), ξ, ξ', N."""
+        self._cols.setdefault("phase", []).append(np.column_stack([t, xi, xi_dot, N]))
+        self.received[TOPIC_OF["phase"]] += len(t)
+        if len(t):
+            self._sim(float(np.min(t)))
+            self._sim(float(np.max(t)))
+
     def add_phase(self, msg) -> str | None:
         t = stamp_s(msg)
         p = msg.point
@@ -169,10 +216,19 @@ class Collector:
     # ---- output --------------------------------------------------------------------------
     def _take(self, name: str, width: int) -> list[np.ndarray]:
         rows = self._buf.pop(name, [])
-        if not rows:
+        blocks = self._cols.pop(name, [])
+        if rows:
+            blocks.append(np.asarray(rows, dtype=float).reshape(-1, width))
+        if not blocks:
             return [np.empty(0) for _ in range(width)]
-        cols = list(zip(*rows, strict=True))
-        return [np.asarray(c, dtype=float) for c in cols]
+        a = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+        return [a[:, i] for i in range(width)]
+
+    def _series(self, rec, key: str, t: np.ndarray, v: np.ndarray) -> int:
+        if self.series_hz is not None and t.size:
+            keep = envelope(t, v, 2.0 / self.series_hz)
+            t, v = t[keep], v[keep]
+        return vl.log_series(rec, key, t, v)
 
     def flush(self, rec: rr.RecordingStream) -> dict:
         """Log everything buffered; returns rows logged per view."""
@@ -187,12 +243,12 @@ class Collector:
             self._verdict_t += list(t)
             self._verdict_state += list(state)
         t, xi, xip, N = self._take("phase", 4)
-        n["xi"] = vl.log_series(rec, "xi", t, xi)
-        n["N"] = vl.log_series(rec, "N", t, N)
+        n["xi"] = self._series(rec, "xi", t, xi)
+        n["N"] = self._series(rec, "N", t, N)
         n["phase"] = self._flush_phase(rec, t, np.column_stack([xi, xip, N]))
         t, alpha, lift, moment = self._take("joint", 4)
         for key, v in (("alpha", alpha), ("lift", lift), ("moment", moment)):
-            n[key] = vl.log_series(rec, key, t, v)
+            n[key] = self._series(rec, key, t, v)
         t, zeta, omega, amp = self._take("estimate", 4)
         for key, v in (("zeta", zeta), ("omega", omega), ("amplitude", amp)):
             n[key] = vl.log_series(rec, key, t, v)

@@ -12,6 +12,7 @@ import shutil
 import signal
 import socket
 import subprocess
+import tempfile
 import time
 
 import rerun as rr
@@ -38,12 +39,27 @@ def proxy_url(port: int) -> str:
     return f"rerun+http://{LOCALHOST}:{port}/proxy"
 
 
-def wait_for_port(port: int, timeout_s: float, proc: subprocess.Popen | None = None) -> None:
-    """Block until something accepts TCP connections on 127.0.0.1:port."""
+def _tail(stream, lines: int = 3) -> str:
+    """The last lines a process wrote to ``stream`` (a file), as one line."""
+    if stream is None:
+        return ""
+    stream.seek(0)
+    text = stream.read().decode("utf-8", "replace")
+    last = [ln.strip() for ln in text.splitlines() if ln.strip()][-lines:]
+    return ": " + " | ".join(last) if last else ""
+
+
+def wait_for_port(port: int, timeout_s: float, proc: subprocess.Popen | None = None,
+                  stderr=None) -> None:  # fmt: skip
+    """Block until something accepts TCP connections on 127.0.0.1:port; a rerun that exits
+    first is reported with the last lines of its ``stderr`` (a file)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc is not None and proc.poll() is not None:
-            raise ValueError(f"rerun exited with code {proc.returncode} before listening on {port}")
+            raise ValueError(
+                f"rerun exited with code {proc.returncode} before listening on {port}"
+                f"{_tail(stderr)}"
+            )
         with socket.socket() as s:
             s.settimeout(0.2)
             if s.connect_ex((LOCALHOST, port)) == 0:
@@ -60,19 +76,22 @@ def start_local(kind: str, port: int, timeout_s: float = 20.0) -> subprocess.Pop
     if kind == "serve":
         args.append("--serve-grpc")
     env = dict(os.environ, RERUN_APP_ONLY="true")
+    err = tempfile.TemporaryFile()  # the viewer's own words, if it fails to start
     proc = subprocess.Popen(
         args,
         env=env,
         stdin=subprocess.DEVNULL,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=err,
         start_new_session=True,
     )
     try:
-        wait_for_port(int(port), timeout_s, proc)
+        wait_for_port(int(port), timeout_s, proc, err)
     except BaseException:  # also Ctrl-C while waiting: leave no server behind
         stop_local(proc)
         raise
+    finally:
+        err.close()
     return proc
 
 
