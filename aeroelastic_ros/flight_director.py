@@ -1,119 +1,120 @@
 """The test director of the flight test: an rclpy node that sets speeds, fires pulses and listens.
 
-It talks to the nodes only through their public interfaces (docs/interfaces.md): the simulator's
-``set_parameters`` and ``reset`` services, the injector's ``fire`` service and ``demand_*``
-parameters, and the ``/diagnostics``, ``/wing/flutter_estimate``, ``/wing/config`` and ``/clock``
-topics.
+It talks to the nodes only through their public interfaces (docs/interfaces.md), in its own
+namespace (that of the wing): the simulator's parameters (``AsyncParameterClient``) and
+``simulator/reset``, the injector's ``demand_*`` parameters and ``pulse_injector/fire``, and the
+``/diagnostics``, ``wing/config`` and ``wing/flutter_prediction`` topics. Every answer is
+checked: a refused parameter or a refused pulse ends the flight with the node's reason.
 """
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from .contracts import parse_config
 from .nodes import qos
 from .nodes.spinner import Spinner
 
-VERDICT_LEVEL = {b"\x00": 0, b"\x01": 1, b"\x02": 2, b"\x03": 3}
+__all__ = ["Director"]
+
+JUDGED = ("stable focus", "limit cycle", "unstable focus")
 
 
-def _double(name: str, value: float) -> Parameter:
-    return Parameter(
-        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
-    )
+def _level(value) -> int:
+    return value[0] if isinstance(value, bytes | bytearray) else int(value)
 
 
 class Director:
-    def __init__(self, wing, alive=lambda: True):
-        self.wing = wing
-        self.alive = alive  # False once a node of the run has died: stop waiting
+    """Drives one wing (``namespace``) through its interfaces; thread-safe snapshots."""
+
+    def __init__(self, wing, namespace: str = "", alive=lambda: True):
+        self.wing, self.alive = wing, alive  # alive() False once a node has died: stop waiting
         if not rclpy.ok():
             rclpy.init()
-        self.node = Node("flight_director")
+        self.node = Node("flight_director", namespace=namespace or "/")
         n = self.node
         self.lock = threading.Lock()
-        self.sim_time = None
         self.config = None
-        self.monitor = None  # (level, values dict, sim time the monitor has judged up to)
-        self.judged = []  # (level, verdict) of every monitor status since the last pulse
-        self.sim_status = None
-        self.estimates = []
+        self.status: dict[str, tuple[int, str, dict, float]] = {}  # task -> (level, msg, values, t)
+        self.judged: list = []  # (level, verdict, values) of the monitor since the last pulse
+        self.steps: dict[float, dict] = {}  # speed -> the monitor's sweep status at that speed
         self.prediction = None
-        latched = QoSProfile(
-            depth=1,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL,
-        )
-        n.create_subscription(Clock, "/clock", self._on_clock, qos.CLOCK)
-        n.create_subscription(String, "/wing/config", self._on_config, latched)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
-        n.create_subscription(Vector3Stamped, "/wing/flutter_estimate", self._on_est, 100)
-        n.create_subscription(Vector3Stamped, "/wing/flutter_prediction", self._on_pred, latched)
-        self.set_sim = n.create_client(SetParameters, "/simulator/set_parameters")
-        self.set_inj = n.create_client(SetParameters, "/pulse_injector/set_parameters")
-        self.reset = n.create_client(Trigger, "/simulator/reset")
-        self.fire = n.create_client(Trigger, "/pulse_injector/fire")
+        n.create_subscription(String, qos.CONFIG, self._on_config, qos.LATCHED)
+        n.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self._on_diag,
+                              qos.DIAGNOSTICS_IN)  # fmt: skip
+        n.create_subscription(Vector3Stamped, qos.PREDICTION, self._on_pred, qos.LATCHED)
+        self.sim = AsyncParameterClient(n, "simulator")
+        self.inj = AsyncParameterClient(n, "pulse_injector")
+        self.reset = n.create_client(Trigger, "simulator/reset")
+        self.fire = n.create_client(Trigger, "pulse_injector/fire")
+        ns = n.get_namespace().strip("/")
+        self.prefix = f"{ns}/" if ns else ""
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(n)
         self.spinner = Spinner(self.executor)
 
     # --- callbacks -------------------------------------------------------------------------
-    def _on_clock(self, msg):
-        with self.lock:
-            self.sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec
-
     def _on_config(self, msg):
         try:
-            d = json.loads(msg.data)
+            cfg = parse_config(msg.data)
         except ValueError:
             return
         with self.lock:
-            self.config = d
+            self.config = cfg
 
     def _on_diag(self, msg):
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         for st in msg.status:
+            if not st.name.startswith(self.prefix):
+                continue
+            task = st.name[len(self.prefix) :]
             values = {kv.key: kv.value for kv in st.values}
-            level = st.level if isinstance(st.level, int) else VERDICT_LEVEL.get(st.level, 3)
             with self.lock:
-                if st.name.startswith("flutter_monitor"):
-                    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-                    self.monitor = (level, values, stamp)
-                    self.judged.append((level, values.get("verdict", ""), values))
-                elif st.name.startswith("simulator"):
-                    self.sim_status = (level, values)
-
-    def _on_est(self, msg):
-        with self.lock:
-            self.estimates.append((msg.vector.x, msg.vector.y, msg.vector.z))
+                self.status[task] = (_level(st.level), st.message, values, t)
+                if task == "flutter_monitor: phase space":
+                    self.judged.append((_level(st.level), values.get("verdict", ""), values))
+                elif task == "flutter_monitor: sweep" and "speed" in values:
+                    self.steps[float(values["speed"])] = values
 
     def _on_pred(self, msg):
         with self.lock:
             self.prediction = (msg.vector.x, msg.vector.y, msg.vector.z)
 
+    def snapshot(self, task: str):
+        with self.lock:
+            return self.status.get(f"{task}")
+
     # --- actions ---------------------------------------------------------------------------
-    def _call(self, client, request, timeout=10.0):
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise RuntimeError(f"service {client.srv_name} not available")
-        fut = client.call_async(request)
+    def _result(self, future, what: str, timeout: float = 10.0):
         end = time.monotonic() + timeout
-        while not fut.done():
+        while not future.done():
             if time.monotonic() > end:
-                raise RuntimeError(f"service {client.srv_name} did not answer")
+                raise RuntimeError(f"{what}: no answer in {timeout:g} s")
+            if not self.alive():
+                raise RuntimeError(f"a node exited while waiting for {what}")
             time.sleep(0.01)
-        return fut.result()
+        return future.result()
+
+    def _set(self, client: AsyncParameterClient, who: str, **values) -> None:
+        params = [Parameter(k, value=float(v)) for k, v in values.items()]
+        res = self._result(client.set_parameters(params), f"{who} set_parameters")
+        for p, r in zip(params, res.results, strict=True):
+            if not r.successful:
+                raise RuntimeError(f"{who} refused {p.name} = {p.value}: {r.reason}")
+
+    def _call(self, client, what: str) -> Trigger.Response:
+        return self._result(client.call_async(Trigger.Request()), what)
 
     def _wait(self, pred, timeout, what):
         end = time.monotonic() + timeout
@@ -127,35 +128,36 @@ class Director:
         raise RuntimeError(f"timed out waiting for {what}")
 
     def wait_ready(self, timeout=60.0):
-        self._wait(lambda: self.config is not None and self.sim_time is not None, timeout,
-                   "the simulator (/wing/config and /clock)")  # fmt: skip
-        for c in (self.set_sim, self.reset, self.fire, self.set_inj):
+        self._wait(lambda: self.config is not None, timeout, "the simulator's wing/config")
+        for c in (self.sim, self.inj):
+            if not c.wait_for_services(timeout_sec=timeout):
+                raise RuntimeError(f"parameter services of {c.remote_node_name} not available")
+        for c in (self.reset, self.fire):
             if not c.wait_for_service(timeout_sec=timeout):
                 raise RuntimeError(f"service {c.srv_name} not available")
-        self._wait(lambda: self.monitor is not None, timeout, "the flutter monitor's diagnostics")
+        self._wait(lambda: "flutter_monitor: phase space" in self.status, timeout,
+                   "the flutter monitor's diagnostics")  # fmt: skip
 
-    def set_speed(self, speed: float):
+    def set_speed(self, speed: float) -> None:
+        """The new speed, the state back to rest, and its wing/config seen."""
         name = "speed_m_s" if self.wing.form == "dimensional" else "speed"
-        req = SetParameters.Request(parameters=[_double(name, speed)])
-        res = self._call(self.set_sim, req)
-        if not res.results[0].successful:
-            raise RuntimeError(f"simulator refused {name} = {speed}: {res.results[0].reason}")
-        self._call(self.reset, Trigger.Request())
+        self._set(self.sim, "simulator", **{name: speed})
+        res = self._call(self.reset, "simulator reset")
+        if not res.success:
+            raise RuntimeError(f"simulator refused the reset: {res.message}")
 
         def applied():
-            p = (self.config or {}).get("params", {})
+            p = self.config.params if self.config else {}
             return abs(float(p.get(name, -1)) - speed) < 1e-9 * max(1.0, speed)
 
         self._wait(applied, 20.0, f"the simulator to apply {name} = {speed}")
 
-    def fire_blast(self, amplitude: float, tau_p: float):
-        req = SetParameters.Request(
-            parameters=[_double("demand_amplitude", amplitude), _double("demand_tau_p", tau_p)]
-        )
-        self._call(self.set_inj, req)
+    def fire_blast(self, amplitude: float, tau_p: float) -> float:
+        """One blast now (the injector's on-demand event); returns the monitor's judged time."""
+        self._set(self.inj, "pulse_injector", demand_amplitude=amplitude, demand_tau_p=tau_p)
         end = time.monotonic() + 20.0
         while True:
-            res = self._call(self.fire, Trigger.Request())
+            res = self._call(self.fire, "pulse_injector fire")
             # an injector that has not heard /clock yet (DDS matching after a start or restart
             # under load) is asked again; any other refusal ends the flight
             if res.success or "/clock" not in res.message or time.monotonic() > end:
@@ -164,44 +166,47 @@ class Director:
         if not res.success:
             raise RuntimeError(f"injector refused to fire: {res.message}")
         with self.lock:
-            self.estimates.clear()
             self.judged.clear()
+            mon = self.status.get("flutter_monitor: phase space")
+        return mon[3] if mon else 0.0
 
-    JUDGED = ("stable focus", "limit cycle", "unstable focus")
-
-    def watch(self, st, sim_seconds: float, stop_on_error: bool):
-        """Until the monitor has judged ``sim_seconds`` of the response after the pulse (its
-        diagnostics carry the sim time it has processed), the simulator stopped, or growth."""
-        with self.lock:
-            t0 = self.sim_time
+    def watch(self, st, t_from: float, sim_seconds: float, stop_on_error: bool) -> None:
+        """Until the monitor has judged ``sim_seconds`` after ``t_from`` (its diagnostics carry
+        the sim time they refer to), the simulator stopped, or growth was flagged."""
         end_wall = time.monotonic() + 10.0 * sim_seconds + 30.0
         stopped_at = None
         while time.monotonic() < end_wall:
             with self.lock:
-                mon, sim = self.monitor, self.sim_status
-                est, judged = list(self.estimates), list(self.judged)
-                st.predicted = self.prediction
-            verdicts = [j for j in judged if j[1] in self.JUDGED]
+                mon = self.status.get("flutter_monitor: phase space")
+                sim = self.status.get("simulator: integration")
+                judged = list(self.judged)
+            verdicts = [j for j in judged if j[1] in JUDGED]
             if verdicts:
-                st.verdict = verdicts[-1][1]
-                st.level = max(j[0] for j in verdicts)
-                st.judged_values = verdicts[-1][2]
+                st.verdict, st.level = verdicts[-1][1], max(j[0] for j in verdicts)
             elif mon is not None:
-                st.verdict = mon[1].get("verdict", st.verdict)
-            if est:
-                st.damping = [e[0] for e in est]
-                st.frequency = [e[1] for e in est]
+                st.verdict = mon[2].get("verdict", st.verdict)
             if stop_on_error and st.level >= 2:
                 return
             if sim is not None and sim[0] >= 2 and not st.stopped:
                 st.stopped, stopped_at = True, time.monotonic()
             if stopped_at is not None and time.monotonic() - stopped_at > 3.0:
                 return  # the monitor had 3 s to judge what came before the stop
-            if mon is not None and t0 is not None and mon[2] >= t0 + sim_seconds:
+            if mon is not None and mon[3] >= t_from + sim_seconds:
                 return
             if not self.alive():
                 raise RuntimeError("a node exited during the flight")
             time.sleep(0.05)
+
+    def step_result(self, speed: float, timeout: float) -> dict | None:
+        """The monitor's identification at ``speed`` (waiting up to ``timeout`` s), or None."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and self.alive():
+            with self.lock:
+                hit = [v for s, v in self.steps.items() if abs(s - speed) <= 1e-6 * speed]
+            if hit:
+                return hit[0]
+            time.sleep(0.05)
+        return None
 
     def close(self):
         self.spinner.stop()

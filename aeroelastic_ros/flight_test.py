@@ -1,55 +1,66 @@
 """The main job: a scripted flutter test flight on the nodes, recorded and viewed.
 
 Starts simulator, pulse injector, flutter monitor, recorder and rerun bridge as processes; then,
-like a flight-flutter test, steps the speed towards the computed flutter speed with a pulse at each
-step, lets the monitor judge each free decay, and finally goes just past flutter until the monitor
-flags growth or the simulator's amplitude limit stops it. Leaves ``bags/<run>.mcap`` and
-``bags/<run>.rrd`` and prints a summary table (speed, damping estimate, verdict, computed V_F).
+like a flight-flutter test, steps the speed towards the computed flutter speed with a blast at
+each step, lets the monitor identify each free decay, and finally goes just past flutter until
+the monitor flags growth or the simulator's amplitude limit stops it. Leaves the bag and
+``bags/<run>.rrd`` and prints a summary: per step the monitor's least-damped mode next to the
+eigenvalue's, the flutter speed it predicts from the subcritical steps, and the instrument's own
+health (pacing, samples lost at each consumer). One SIGINT, SIGTERM or SIGHUP stops every node,
+closes the bag, prints the summary so far and exits 130, 143 or 129.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
+import signal
 import sys
+import threading
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
+from .flight_report import instrument_health, summary
+
 DEFAULT_FRACTIONS = (0.6, 0.75, 0.85, 0.92, 0.97, 1.03)
+NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
 
 
 @dataclass
 class StepResult:
     fraction: float
     U_inf: float
-    damping: list = field(default_factory=list)
-    frequency: list = field(default_factory=list)
     verdict: str = "undetermined"
     level: int = 0
     stopped: bool = False
-    predicted: tuple | None = None
-    judged_values: dict = field(default_factory=dict)  # the monitor's status at its verdict
+    sweep: dict = field(default_factory=dict)  # the monitor's identification at this speed
 
-    def zeta(self) -> float | None:
-        """The monitor's damping ratio at its verdict, else its last per-cycle estimate."""
+    def mode(self) -> tuple[float | None, float | None]:
+        """(ζ, ω rad/s) of the least-damped mode the monitor identified, or Nones."""
         try:
-            return float(self.judged_values["damping_ratio"])
+            z = float(self.sweep["least_damped_zeta"])
+            w = float(self.sweep["least_damped_omega_rad_s"])
         except (KeyError, ValueError):
-            return self.damping[-1] if self.damping else None
+            return None, None
+        return z, w
 
-    def omega(self) -> float | None:
+    def predicted(self) -> tuple[float, float, float] | None:
         try:
-            return float(self.judged_values["frequency_rad_s"])
+            return tuple(float(self.sweep[k]) for k in
+                         ("predicted_V_F", "predicted_lower", "predicted_upper"))  # fmt: skip
         except (KeyError, ValueError):
-            return self.frequency[-1] if self.frequency else None
+            return None
+
+
+class Stopped(Exception):
+    """A signal asked the flight to stop."""
 
 
 def _parse(argv):
     p = argparse.ArgumentParser(prog="aeroelastic-ros flight-test", description=__doc__)
     p.add_argument("config", nargs="?", default="config/default.yaml")
     p.add_argument("--run", default=None, help="run name (default: flight-<UTC time>)")
-    p.add_argument("--bags", default="bags", help="folder for the .mcap and .rrd")
+    p.add_argument("--bags", default="bags", help="folder for the bag and the .rrd")
     p.add_argument("--fractions", default=",".join(str(f) for f in DEFAULT_FRACTIONS),
                    help="speed steps as fractions of the computed flutter speed")  # fmt: skip
     p.add_argument("--step-s", type=float, default=2.0, help="sim seconds watched per step")
@@ -59,6 +70,19 @@ def _parse(argv):
     p.add_argument("--viewer", action="store_true", help="open rerun live (spawn a viewer)")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
     return p.parse_args(argv)
+
+
+def _signals(stop: threading.Event) -> dict:
+    """SIGINT, SIGTERM and SIGHUP set ``stop`` (remembering which); returns the old handlers."""
+    got = {}
+
+    def handler(signum, frame):
+        got.setdefault("signal", signum)
+        stop.set()
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    stop.got = got
+    return old
 
 
 def main(argv=None) -> int:
@@ -100,31 +124,49 @@ def main(argv=None) -> int:
         "rerun_bridge": bridge,
     }
     node_args = {n: [x for a in v for x in ("-p", f"{n}:{a}")] for n, v in node_args.items()}
-    nodes = ["simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge"]
-    launch = start_nodes(args.config, nodes, extra_args=node_args, env=env)
+    stop = threading.Event()
+    old = _signals(stop)
+    steps, health, rc = [], None, 0
     try:
-        if launch.skipped or not launch.alive():
-            raise RuntimeError("not every node started: " + (", ".join(launch.skipped) or "exit"))
-        steps = _fly(args, wing, fr, U_F, launch)
-    except RuntimeError as e:
-        print(f"[flight-test] error: {e}", file=sys.stderr, flush=True)
-        launch.stop()
-        return 1
-    launch.stop()
-    _summary(steps, U_F, unit, res, wing)
+        launch = start_nodes(args.config, NODES, extra_args=node_args, env=env, cancel=stop)
+        try:
+            if stop.is_set():
+                raise Stopped
+            if launch.skipped or not launch.alive():
+                raise RuntimeError("not every node started: " + (", ".join(launch.skipped)
+                                                                or "exit"))  # fmt: skip
+            director = _fly(args, wing, fr, U_F, launch, stop, steps)
+            health = instrument_health(director)
+            director.close()
+        except Stopped:
+            rc = 128 + stop.got.get("signal", signal.SIGINT)
+            print(f"[flight-test] stopped by {signal.Signals(rc - 128).name}", flush=True)
+        except RuntimeError as e:
+            print(f"[flight-test] error: {e}", file=sys.stderr, flush=True)
+            rc = 1
+        launch.stop(sigint_timeout=5.0)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    summary(steps, U_F, unit, res, wing, health)
     for path in (bag,) + (() if args.viewer else (rrd,)):
         ok = os.path.exists(path) and os.path.getsize(path) > 0
         print(f"[flight-test] {'wrote' if ok else 'MISSING'} {path}", flush=True)
-        if not ok:
-            return 1
-    return 0
+        if not ok and rc == 0:
+            rc = 1
+    return rc
 
 
-def _fly(args, wing, fractions, U_F, launch):
+def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
+    """Fly the ladder, appending to ``steps`` as it goes; returns the (open) director."""
     from .flight_director import Director
 
-    director = Director(wing, alive=launch.alive)
-    steps = []
+    def alive():
+        if stop.is_set():
+            raise Stopped
+        return launch.alive()
+
+    director = Director(wing, alive=alive)
     try:
         director.wait_ready(timeout=60.0)
         for i, f in enumerate(fractions):
@@ -133,59 +175,19 @@ def _fly(args, wing, fractions, U_F, launch):
             print(f"[flight-test] step {i + 1}/{len(fractions)}: speed {speed:.2f} "
                   f"({100 * f:.0f} % of flutter), blast", flush=True)  # fmt: skip
             director.set_speed(speed)
-            director.fire_blast(args.amplitude, args.tau_p)
-            director.watch(st, args.step_s, stop_on_error=f > 1.0)
+            t_fire = director.fire_blast(args.amplitude, args.tau_p)
+            director.watch(st, t_fire, args.step_s, stop_on_error=f > 1.0)
             steps.append(st)
-            print(f"[flight-test]   → {st.verdict}, ζ ≈ {_fmt(st.zeta())}"
+            print(f"[flight-test]   → {st.verdict}"
                   f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
             if st.stopped or st.level >= 2:
                 break
-    finally:
+        for st in steps:  # the identifications come from the monitor's worker, in order
+            st.sweep = director.step_result(st.U_inf, timeout=15.0) or {}
+    except BaseException:
         director.close()
-    return steps
-
-
-def _fmt(x, spec="+.4f"):
-    return format(x, spec) if x is not None else "—"
-
-
-def least_damped(wing, V: float) -> tuple[float, float]:
-    """ζ and ω (rad/s) of the least-damped oscillatory eigenvalue of A at speed parameter V."""
-    import numpy as np
-
-    from .model.statespace import build
-
-    lam = np.linalg.eigvals(build(wing.at_speed(V)).A)
-    lam = lam[lam.imag > 1e-9]
-    i = int(np.argmax(lam.real))
-    return float(-lam[i].real / abs(lam[i])), float(lam[i].imag * V * wing.omega_alpha)
-
-
-def _summary(steps, U_F, unit, res, wing) -> None:
-    print()
-    print(f"{'step':>4}  {'speed ' + unit:>12}  {'% V_F':>6}  {'ζ monitor':>10}  {'ζ eigen':>8}  "
-          f"{'ω monitor':>10}  {'ω eigen':>8}  verdict")  # fmt: skip
-    for i, st in enumerate(steps):
-        z_e, w_e = least_damped(wing, st.fraction * res.V_F)
-        w_m = _fmt(st.omega(), ".2f")
-        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(st.zeta()):>10}  "
-              f"{z_e:>+8.4f}  {w_m:>10}  {w_e:>8.2f}  "
-              f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
-    print("(ζ: damping ratio, negative = growing; ω in rad/s; eigen = the least-damped root of A)")
-    below = [st.predicted for st in steps if st.fraction < 1.0 and st.predicted is not None]
-    if below and all(map(math.isfinite, below[-1])):
-        p, lo, hi = below[-1]
-        off = 100 * (p / U_F - 1)
-        print(f"predicted flutter speed from the subcritical steps (monitor): {p:.2f} {unit} "
-              f"[{lo:.2f}, {hi:.2f}], {off:+.2f} % from the computed one")  # fmt: skip
-    else:
-        print(
-            "predicted flutter speed from the subcritical steps: none published (fewer than 3 "
-            "identified steps)"
-        )
-    print(f"computed flutter speed (state space): {U_F:.2f} {unit}, k_F = {res.k_F:.3f}")
-    print()
-    sys.stdout.flush()
+        raise
+    return director
 
 
 if __name__ == "__main__":

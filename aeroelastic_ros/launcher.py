@@ -58,13 +58,17 @@ def command(name: str, config, extra_args=(), bin_dir: Path | None = None) -> li
     return cmd
 
 
-def hold_args(followers: int, timeout: float) -> list[str]:
-    """Simulator arguments that hold sim time at t0 until ``followers`` nodes are on /clock."""
+def hold_args(followers, timeout: float) -> list[str]:
+    """Simulator arguments that hold sim time at t0 until the ``followers`` (node names) are on
+    /clock and every subscription they have to the simulator's topics is matched."""
+    names = ", ".join(f"'{n}'" for n in followers)
     return [
         "-p",
-        f"wait_for_clock_nodes:={followers}",
+        f"simulator:wait_for_clock_nodes:={len(followers)}",
         "-p",
-        f"wait_for_clock_timeout_s:={float(timeout)}",
+        f"simulator:wait_for_nodes:=[{names}]",
+        "-p",
+        f"simulator:wait_for_clock_timeout_s:={float(timeout)}",
     ]
 
 
@@ -77,6 +81,7 @@ def child_env(env=None, domain: int | None = None) -> dict:
         env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_LOCALHOST))
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
+    env["AEROELASTIC_PARENT_PID"] = str(os.getpid())  # the nodes stop if we die (nodes/entry.py)
     if domain is not None:
         env["ROS_DOMAIN_ID"] = str(domain)
     return env
@@ -274,7 +279,7 @@ def start_nodes(
         for name in clocks:
             cmd = command(name, config, extra_args, bin_dir)
             if followers and ready_timeout > 0:  # sim time waits until they all hear /clock
-                cmd += hold_args(len(followers), ready_timeout)
+                cmd += hold_args(followers, ready_timeout)
             launch._start(name, cmd, env)
     if launch.procs:
         launch.say("launcher", f"started {', '.join(launch.procs)}")
@@ -367,10 +372,16 @@ def main(argv=None) -> int:
         return 2
 
     stop = threading.Event()
+    got: list[int] = []
     handlers = {}
+
+    def on_signal(signum, frame):
+        got.append(signum)
+        stop.set()
+
     if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, lambda *_: stop.set())
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            handlers[sig] = signal.signal(sig, on_signal)
     try:
         launch = start_nodes(
             args.config,
@@ -393,6 +404,8 @@ def main(argv=None) -> int:
             if len(launch.exited_alone) == len(launch.procs):
                 break
         rc = launch.stop()
+        if got:  # stopped by a signal: the shell's code for it (130 for Ctrl-C)
+            return 128 + got[0]
         return 1 if failed else rc
     finally:
         for sig, h in handlers.items():

@@ -79,6 +79,9 @@ def sweep_status(window, t: np.ndarray, alpha, point, pred) -> dict:
     if pred is not None:
         b = pred.best
         log += f"; {b.method} flutter speed {b.V_F:.6g} [{b.lower:.6g}, {b.upper:.6g}]"
+        values.update(predicted_V_F=_num(b.V_F), predicted_lower=_num(b.lower),
+                      predicted_upper=_num(b.upper), method=b.method if b.ok else "n/a",
+                      sweep_points=str(pred.n_points))  # fmt: skip
     msg = (
         f"speed {window.speed:.6g}: least damped zeta = {least.zeta:.4f} at {least.omega:.4g} rad/s"
     )

@@ -5,12 +5,30 @@ stops the node quietly (:func:`aeroelastic_ros.nodes.runner.install_stop_handler
 from __future__ import annotations
 
 import importlib
+import os
+import signal
+import sys
 
 from . import runner
 
 
+def _follow_parent() -> None:
+    """Started by aeroelastic_ros's launcher (``AEROELASTIC_PARENT_PID``): a SIGTERM when it dies,
+    even by SIGKILL (Linux's parent-death signal), which stops the node as any SIGTERM does."""
+    want = os.environ.get("AEROELASTIC_PARENT_PID", "")
+    if not want.isdigit() or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(want):  # the launcher died before the prctl
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def _run(name: str) -> int:
     runner.install_stop_handlers()
+    _follow_parent()
     module = importlib.import_module(f"aeroelastic_ros.nodes.{name}")
     if runner.STOP.is_set():  # stopped while importing: nothing was started
         return 0

@@ -1,0 +1,106 @@
+"""What the flight test prints: the monitor against the eigenvalues, and the instrument's health.
+
+Per step the least-damped mode the monitor identified from the free decay (ζ, ω) beside the
+least-damped oscillatory eigenvalue of A at that speed; the flutter speed the monitor predicts
+from the subcritical steps; and, read from every node's ``/diagnostics``, what the run itself
+was worth: the simulator's pacing (re-anchorings, lateness) and the samples each consumer lost.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+__all__ = ["instrument_health", "least_damped", "summary"]
+
+CONSUMERS = (  # (status task, the streams it counts)
+    ("flutter_monitor: phase space", ("phase",)),
+    ("recorder: bag", ("joint_states", "phase", "load_factor", "aero_load")),
+    ("rerun_bridge: logging", ("joint_states", "phase")),
+)
+
+
+def least_damped(wing, V: float) -> tuple[float, float]:
+    """ζ and ω (rad/s) of the least-damped oscillatory eigenvalue of A at speed parameter V."""
+    import numpy as np
+
+    from .model.statespace import build
+
+    lam = np.linalg.eigvals(build(wing.at_speed(V)).A)
+    lam = lam[lam.imag > 1e-9]
+    i = int(np.argmax(lam.real))
+    return float(-lam[i].real / abs(lam[i])), float(lam[i].imag * V * wing.omega_alpha)
+
+
+def _int(values: dict, key: str) -> int | None:
+    try:
+        return int(values[key])
+    except (KeyError, ValueError):
+        return None
+
+
+def instrument_health(director) -> dict:
+    """The pacing and loss figures the nodes report, by node (None where a node said nothing)."""
+    out: dict = {}
+    sim = director.snapshot("simulator: integration")
+    if sim:
+        v = sim[2]
+        out["simulator"] = {k: v.get(k) for k in ("samples", "resyncs", "late_ticks_caught_up",
+                                                   "lateness_p99_ms", "lateness_max_ms",
+                                                   "realtime")}  # fmt: skip
+    for task, streams in CONSUMERS:
+        got = director.snapshot(task)
+        if got is None:
+            out[task.split(":")[0]] = None
+            continue
+        v = got[2]
+        out[task.split(":")[0]] = {
+            "received": sum(_int(v, f"{s}_received") or 0 for s in streams),
+            "lost": sum(_int(v, f"{s}_lost") or 0 for s in streams),
+        }
+    return out
+
+
+def _fmt(x, spec="+.4f"):
+    return format(x, spec) if x is not None and math.isfinite(x) else "—"
+
+
+def summary(steps, U_F, unit, res, wing, health=None) -> None:
+    """The table, the prediction and the health lines on stdout."""
+    print()
+    print(f"{'step':>4}  {'speed ' + unit:>12}  {'% V_F':>6}  {'ζ monitor':>10}  {'ζ eigen':>8}  "
+          f"{'ω monitor':>10}  {'ω eigen':>8}  verdict")  # fmt: skip
+    for i, st in enumerate(steps):
+        z_e, w_e = least_damped(wing, st.fraction * res.V_F)
+        z_m, w_m = st.mode()
+        print(f"{i + 1:>4}  {st.U_inf:>12.2f}  {100 * st.fraction:>6.1f}  {_fmt(z_m):>10}  "
+              f"{z_e:>+8.4f}  {_fmt(w_m, '.2f'):>10}  {w_e:>8.2f}  "
+              f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
+    print("(ζ: damping ratio, negative = growing; ω in rad/s; monitor = the least-damped mode it "
+          "identified from the free decay; eigen = the least-damped root of A)")  # fmt: skip
+    below = [st.predicted() for st in steps if st.fraction < 1.0 and st.predicted()]
+    if below:
+        p, lo, hi = below[-1]
+        off = 100 * (p / U_F - 1)
+        print(f"predicted flutter speed from the subcritical steps (monitor): {p:.2f} {unit} "
+              f"[{lo:.2f}, {hi:.2f}], {off:+.2f} % from the computed one")  # fmt: skip
+    else:
+        n = sum(1 for st in steps if st.fraction < 1.0 and st.sweep)
+        print(
+            f"predicted flutter speed from the subcritical steps: none published ({n} "
+            "identified steps, 3 needed)"
+        )
+    print(f"computed flutter speed (state space): {U_F:.2f} {unit}, k_F = {res.k_F:.3f}")
+    if health:
+        s = health.get("simulator") or {}
+        print(f"instrument: simulator {s.get('samples', '?')} samples, {s.get('resyncs', '?')} "
+              f"resyncs, lateness p99 {s.get('lateness_p99_ms', '?')} ms (max "
+              f"{s.get('lateness_max_ms', '?')}), {s.get('realtime', '?')}")  # fmt: skip
+        parts = []
+        for name in ("flutter_monitor", "recorder", "rerun_bridge"):
+            h = health.get(name)
+            parts.append(f"{name} {h['lost']} of {h['received'] + h['lost']}" if h else
+                         f"{name} ?")  # fmt: skip
+        print("samples lost: " + ", ".join(parts))
+    print()
+    sys.stdout.flush()
