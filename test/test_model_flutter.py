@@ -84,7 +84,8 @@ def test_section_routes_agree(section_results):
     strict=True,
     reason="paper: flutter impending near V ≈ 2.12 at Λ = 15°; with AR = 6 (assumed, the paper "
     "gives none) and Eq. 31 the model flutters at V_F = 1.680; V_F = 2.12 needs C_Lα,n ≈ 2.6 "
-    "(AR ≈ 1.7 by Eq. 31); see docs/model.md",
+    "(AR ≈ 1.7 by Eq. 31), or Appendix B's μ read literally (μ = 20, loads with Eq. 31) and "
+    "AR ≈ 11.8; see docs/model.md",
 )
 def test_section_flutter_speed_matches_paper(section_results):
     assert section_results["statespace"].V_F == pytest.approx(2.12, rel=0.02)
