@@ -112,8 +112,10 @@ def test_batch_and_sample_by_sample_agree():
     for a, b in zip(batch, one, strict=True):
         assert (a.t, a.section, a.verdict) == (b.t, b.section, b.verdict)
         assert a.amplitude == pytest.approx(b.amplitude, rel=1e-9)
-        assert a.zeta == pytest.approx(b.zeta, rel=1e-9, abs=1e-12) or (a.zeta != a.zeta)
-    assert m1.state() == pytest.approx(m2.state(), nan_ok=True) or m1.verdict == m2.verdict
+        # NaN (no estimate yet) must be NaN on both routes, a number the same number
+        assert a.zeta == pytest.approx(b.zeta, rel=1e-9, abs=1e-12, nan_ok=True)
+    assert any(math.isfinite(a.zeta) for a in batch)  # the comparison above compared numbers
+    assert m1.state() == pytest.approx(m2.state(), nan_ok=True)  # every field, verdict included
     assert batch[-1].xi_dot_amplitude > 0 and batch[-1].n_amplitude > 0
 
 
