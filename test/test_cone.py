@@ -15,6 +15,7 @@ import rerun as rr  # noqa: E402
 from test_viz import rrd_contents, verify  # noqa: E402
 
 from aeroelastic_ros.model.config import load_wing  # noqa: E402
+from aeroelastic_ros.model.flutter import flutter  # noqa: E402
 from aeroelastic_ros.viz import cone, poincare  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -77,7 +78,16 @@ def test_cone_writes_every_view_and_the_numbers_follow_the_model(tmp_path, capsy
     # at 0.95 V_F(15°) the Λ = 45° wing sits on its own flutter boundary: its cone stays open
     closing = r[:, -1] / r[:, 0]
     assert closing[-1] == max(closing) and closing[-1] > 0.2 and closing[-1] > 50 * closing[0]
-    assert len(data.orbits) == 2 and data.labels == ["V = 1.008", "V = 1.596"]
+    V_F = flutter(wing).V_F  # the labels are the fractions of the wing's own flutter speed
+    assert len(data.orbits) == 2 and data.labels == [f"V = {f * V_F:.4g}" for f in (0.6, 0.95)]
+
+
+@pytest.mark.regression
+def test_pin_speed_labels():
+    """Pin, not a reference: the labels are 0.6 and 0.95 x the model's own V_F = 1.680 of
+    config/paper_section.yaml (scripts/validation), as ``cone`` printed them when written."""
+    data = cone.compute(load_wing(PAPER), [0.6, 0.95], np.array([15.0]), tau_end=1.0)
+    assert data.labels == ["V = 1.008", "V = 1.596"]
 
 
 @pytest.mark.parametrize(

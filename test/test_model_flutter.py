@@ -75,9 +75,16 @@ def test_flutter_point_is_a_neutral_root(goland, goland_results):
 
 def test_section_routes_agree(section_results):
     ss, pk = section_results["statespace"], section_results["pk"]
-    assert ss.V_F == pytest.approx(1.680, abs=0.002)  # the documented value (AR 6, Helmbold)
     assert abs(ss.V_F / pk.V_F - 1) < 0.01
     assert section_results["k"].V_F == pytest.approx(pk.V_F, rel=1e-8)
+
+
+@pytest.mark.regression
+def test_pin_section_flutter_speed(section_results):
+    """Pin, not a reference: 1.680 is the model's own V_F for config/paper_section.yaml (AR 6
+    assumed, Eq. 31), printed by ``aeroelastic-ros flutter config/paper_section.yaml`` and
+    tabulated by scripts/validation; the paper's figure is 2.12 (the strict xfail below)."""
+    assert section_results["statespace"].V_F == pytest.approx(1.680, abs=0.002)
 
 
 @pytest.mark.xfail(

@@ -62,9 +62,15 @@ def run(steps, snr=None, seed=0, **kw):
     return sp, np.array(errors)
 
 
-def test_noiseless_sweep_to_0p9_zw_within_1pct_damping_extrapolation_high(sweep):
+@pytest.fixture(scope="module")
+def noiseless(sweep):
     name, U_F, steps = sweep
     sp, err = run(steps, n_boot=50, n_draws=100)
+    return name, U_F, sp, err
+
+
+def test_noiseless_sweep_to_0p9_zw_within_1pct_damping_extrapolation_high(noiseless):
+    name, U_F, sp, err = noiseless
     assert np.max(np.abs(err)) < 1e-4  # both modes at every speed (the brief: 0.005)
     pr = sp.predict()
     assert pr.flutter_mode == 1  # the torsion branch, whose damping peaks and falls
@@ -72,15 +78,29 @@ def test_noiseless_sweep_to_0p9_zw_within_1pct_damping_extrapolation_high(sweep)
     assert abs(pr.zw.V_F / U_F - 1) < 0.01  # measured: +0.07 % (Goland), +0.06 % (section)
     assert pr.zw.lower <= pr.zw.V_F <= pr.zw.upper
     assert pr.best is pr.zw
-    # ζ(q) bends down just before flutter: extrapolated from <= 0.9 V_F it lands high
-    ratio = pr.damping.V_F / U_F
-    expect = {"goland": 1.0996, "paper_section": 1.1987}[name]
-    assert ratio == pytest.approx(expect, abs=0.005)
+    # ζ(q) bends down just before flutter: extrapolated from <= 0.9 V_F it lands high (the
+    # hump mode, docs/flutter_from_response.md); by how much is pinned below, not physics
+    assert pr.damping.V_F > 1.05 * U_F
     assert pr.damping.lower <= pr.damping.V_F <= pr.damping.upper
     assert not pr.damping.lower <= U_F <= pr.damping.upper  # its interval misses the truth too
     assert 0 < pr.margin_rel < 0.5  # F falls towards 0 as the sweep nears flutter
     F = sp.margins()
     assert all(a > b > 0 for a, b in zip(F, F[1:], strict=False))
+
+
+# --- regression pins: values copied from the code's own output ----------------------------
+
+
+@pytest.mark.regression
+def test_pin_damping_extrapolation_ratio(noiseless):
+    """Pins of the damping extrapolation's noiseless overshoot: printed by
+    ``python -m aeroelastic_ros.model.sweep config/goland.yaml`` (and paper_section.yaml) when the
+    instrument was written (docs/flutter_from_response.md quotes 150.88 m/s = +10.0 % and
+    2.0135 = +19.9 %). No independent reference: a change means the fit or the identification
+    changed."""
+    name, U_F, sp, _ = noiseless
+    expect = {"goland": 1.0996, "paper_section": 1.1987}[name]
+    assert sp.predict().damping.V_F / U_F == pytest.approx(expect, abs=0.005)
 
 
 def test_twenty_db_zw_within_3pct_and_flutter_mode_zeta_within_0005(sweep):
