@@ -33,8 +33,11 @@ class _Parser(argparse.ArgumentParser):
 
 def _wing(args):
     from .model.config import load_wing, parse_set
+    from .nodes.keys import check_node_sections
 
-    return load_wing(args.config, parse_set(args.set))
+    wing = load_wing(args.config, parse_set(args.set))
+    check_node_sections(args.config)  # a key the nodes would refuse is refused here too
+    return wing
 
 
 def cmd_flutter(args) -> int:

@@ -65,8 +65,10 @@ def main(argv=None) -> int:
     args = _parse(argv)
     from .model.config import load_wing
     from .model.flutter import flutter
+    from .nodes.keys import check_node_sections
 
     wing = load_wing(args.config)
+    check_node_sections(args.config)  # what a node would refuse, before any starts
     fr = [float(x) for x in args.fractions.split(",") if x.strip()]
     if not fr or any(not (0 < f < 2) for f in fr):
         raise ValueError(f"--fractions {args.fractions!r}: each must lie in (0, 2)")

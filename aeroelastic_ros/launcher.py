@@ -335,14 +335,20 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
+    if Path(args.config).is_dir():
+        print(f"aeroelastic-ros run: error: {args.config}: is a directory, not a params file",
+              file=sys.stderr)  # fmt: skip
+        return 2
     if not Path(args.config).is_file():
         print(f"aeroelastic-ros run: error: config file {args.config} not found", file=sys.stderr)
         return 2
     from .model.config import load_wing, read_sections
+    from .nodes.keys import check_node_sections
 
-    try:  # the file (and its wing, if it has one) before any node starts: file:line and key
+    try:  # the file, its wing and the nodes' sections before any node starts: file:line, key
         if read_sections(args.config)[0].get("/**"):
             load_wing(args.config)
+        check_node_sections(args.config)
     except ValueError as e:
         print(f"aeroelastic-ros run: error: {e}", file=sys.stderr)
         return 2

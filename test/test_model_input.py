@@ -171,6 +171,9 @@ def other_cases():
 
 FILES = {
     "broken YAML": "/**:\n  ros__parameters:\n    speed: [1.0\n",
+    "empty file": "",
+    "only a comment": "# the wing goes here\n",
+    "NUL character": "/**:\n  ros__parameters:\n    speed: 1.0\x00\n",
     "no /** section": "simulator:\n  ros__parameters:\n    rate_hz: 100\n",
     "not a mapping": "- 1\n- 2\n",
     "section without ros__parameters": "/**:\n  speed: 1.0\n",
@@ -189,7 +192,20 @@ FILES = {
     + "0" * 400
     + "\n",
 }
+BINARY = {
+    "a latin-1 byte": "# wing of the caf\xe9\n/**:\n  ros__parameters:\n    speed: 1.0\n".encode(
+        "latin-1"
+    ),
+    "a latin-1 value": b"/**:\n  ros__parameters:\n    reduction: mod\xe9l\n",
+    "binary": bytes(range(255, -1, -1)) * 8,
+}
 FILE_MUST = {
+    "a latin-1 byte": [":1:", "not UTF-8", "0xe9", "column 18"],
+    "a latin-1 value": [":3:", "not UTF-8", "0xe9", "column 19"],
+    "binary": [":1:", "not UTF-8", "0xff", "column 1"],
+    "empty file": ["empty params file"],
+    "only a comment": ["empty params file"],
+    "NUL character": [":3:", "#x0000", "not allowed"],
     "broken YAML": [":4:", "broken YAML"],  # the parser marks the stream end
     "no /** section": ["/**"],
     "not a mapping": [":1:", "mapping"],
@@ -210,6 +226,14 @@ def file_cases(directory):
         with open(path, "w", encoding="utf-8") as f:
             f.write(text)
         yield label, text, (lambda p=path: load_wing(p)), [path, *FILE_MUST[label]]
+    for label, data in BINARY.items():  # not text: refused in one line naming file and line
+        path = os.path.join(directory, label.replace(" ", "_") + ".yaml")
+        with open(path, "wb") as f:
+            f.write(data)
+        yield label, repr(data[:24]), (lambda p=path: load_wing(p)), [path, *FILE_MUST[label]]
+    folder = os.path.join(directory, "a_folder.yaml")
+    os.makedirs(folder, exist_ok=True)
+    yield "a directory", folder, lambda: load_wing(folder), [folder, "is a directory"]
     missing = os.path.join(directory, "absent.yaml")
     yield "no such file", missing, lambda: load_wing(missing), [missing, *FILE_MUST["no such file"]]
 

@@ -29,19 +29,41 @@ class ConfigError(ValueError):
     """A config file that cannot be used; the message names file, line and key."""
 
 
-def _compose(path: str):
+def read_text(path: str) -> str:
+    """The text of a params file; ConfigError in one line for a directory, a file that cannot
+    be read, or one that is not UTF-8 (YAML 1.2 and rcl's parser read UTF-8): FILE:LINE and
+    the column of the first bad byte."""
     try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
+        with open(path, "rb") as f:
+            data = f.read()
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a params file") from None
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        col = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
+        raise ConfigError(
+            f"{path}:{line}: not UTF-8 text (byte 0x{data[e.start]:02x} at column {col}): "
+            "a params file must be UTF-8"
+        ) from None
+
+
+def _compose(path: str):
+    text = read_text(path)
     try:
         root = yaml.compose(text, Loader=_Loader)
         data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
-        where = f":{mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}{where}: broken YAML: {getattr(e, 'problem', e)}") from None
+        if isinstance(e, yaml.reader.ReaderError):  # a character YAML forbids (NUL, C0 codes)
+            where = f":{text.count(chr(10), 0, e.position) + 1}"
+            why = f"character #x{e.character:04x} is not allowed in YAML ({e.reason})"
+        else:
+            where, why = (f":{mark.line + 1}" if mark else ""), getattr(e, "problem", e)
+        raise ConfigError(f"{path}{where}: broken YAML: {' '.join(str(why).split())}") from None
     return root, data
 
 
@@ -63,6 +85,11 @@ def _child(node, key):
 def read_sections(path: str) -> tuple[dict, dict]:
     """{section: {param: value}} and {section: {param: line}} of a ROS 2 params file."""
     root, data = _compose(path)
+    if data is None or data == {}:  # rcl takes an empty file for no parameters; we need a wing
+        raise ConfigError(
+            f"{path}: empty params file (no parameters): the wing goes in a "
+            "'/**: ros__parameters:' section"
+        )
     if not isinstance(data, dict):
         raise ConfigError(f"{path}:1: expected a mapping of node names to 'ros__parameters'")
     sections, lines = {}, {}
@@ -80,6 +107,33 @@ def read_sections(path: str) -> tuple[dict, dict]:
         sections[name] = params
         lines[name] = _lines(_child(_child(root, name), "ros__parameters"))
     return sections, lines
+
+
+def param_lines(path: str) -> dict[str, dict[str, int]]:
+    """{section: {param: line}} of a params file read as rcl reads it: a section is the path of
+    mapping keys down to ``ros__parameters`` ('/ns/node', '/**'; a leading '/' added), a param
+    the dotted path below it. Lenient: {} for a file that cannot be read or parsed."""
+    try:
+        root = yaml.compose(read_text(path), Loader=_Loader)
+    except (ConfigError, yaml.YAMLError):
+        return {}
+    out: dict[str, dict[str, int]] = {}
+
+    def params(node, prefix, into):
+        for k, v in node.value if isinstance(node, yaml.MappingNode) else ():
+            name = f"{prefix}{k.value}"
+            into.setdefault(name, k.start_mark.line + 1)
+            params(v, name + ".", into)
+
+    def sections(node, path):
+        for k, v in node.value if isinstance(node, yaml.MappingNode) else ():
+            if k.value == "ros__parameters":
+                params(v, "", out.setdefault("/" + "/".join(path).lstrip("/"), {}))
+            else:
+                sections(v, [*path, str(k.value)])
+
+    sections(root, [])
+    return out
 
 
 def wing_values(path: str) -> tuple[dict, dict]:

@@ -10,19 +10,45 @@ import sys
 import threading
 from contextlib import contextmanager
 
+_ARGV: list[str] = []  # the arguments init() was given: a main(argv) called in-process
 
-def file_line(key: str, argv=None) -> str:
-    """' (FILE:LINE)' of ``key`` in a ``--params-file`` of the command line, or ''."""
-    args = list(sys.argv if argv is None else argv)
-    for i, a in enumerate(args[:-1]):
-        if a == "--params-file":
-            try:
-                with open(args[i + 1]) as f:
-                    for n, line in enumerate(f, 1):
-                        if re.match(rf"\s*{re.escape(key)}\s*:", line):
-                            return f" ({args[i + 1]}:{n})"
-            except OSError:
-                pass
+
+def _params_files(argv) -> list[str]:
+    """The ``--params-file`` arguments inside ``--ros-args ... [--]``, as rcl reads them."""
+    args = list(argv if argv is not None else (_ARGV or sys.argv))
+    out, ros = [], False
+    for a, b in zip(args, [*args[1:], None], strict=True):
+        ros = (ros and a != "--") or a == "--ros-args"
+        if ros and a == "--params-file" and b is not None:
+            out.append(b)
+    return out
+
+
+def _section_matches(section: str, node: str) -> bool:
+    """rcl's node-name patterns: '/**' any namespaces, '/*' one, else the literal name."""
+    parts = [p for p in section.split("/") if p]
+    pat = "".join(
+        "(?:/[^/]+)*" if p == "**" else "/[^/]+" if p == "*" else "/" + re.escape(p) for p in parts
+    )
+    return re.fullmatch(pat, "/" + node.lstrip("/")) is not None
+
+
+def file_line(key: str, argv=None, node: str | None = None) -> str:
+    """' (FILE:LINE)' of ``key`` in a ``--params-file`` of the command line, or ''. With the
+    node's (fully qualified) name, the line inside a section that applies to that node: its own
+    section first, then a wildcard one such as '/**' (later files win, as in rcl)."""
+    from ..model.config import param_lines
+
+    for path in reversed(_params_files(argv)):
+        sections = param_lines(path)
+        if node is None:
+            hits = [ln[key] for ln in sections.values() if key in ln]
+        else:
+            own = [s for s in sections if _section_matches(s, node)]
+            own.sort(key=lambda s: "*" in s)  # a literal name before a pattern
+            hits = [sections[s][key] for s in own if key in sections[s]]
+        if hits:
+            return f" ({path}:{min(hits) if node is None else hits[0]})"
     return ""
 
 
@@ -30,9 +56,9 @@ def rcl_error_text(e: Exception) -> str:
     """rcl's complaint in one line, with the offending line of a params file quoted."""
     text = " ".join(str(e).split())
     m = re.search(r"--params-file (\S+)'.*near line (\d+)", text)
-    if m:
+    if m and int(m.group(2)) > 0:  # rcl says 'line 0' when it has none
         try:
-            with open(m.group(1)) as f:
+            with open(m.group(1), encoding="utf-8", errors="replace") as f:
                 line = f.read().splitlines()[int(m.group(2)) - 1].strip()
             text += f" [line {m.group(2)}: {line}]"
         except (OSError, IndexError):
@@ -42,10 +68,20 @@ def rcl_error_text(e: Exception) -> str:
 
 def init(prog: str, args=None, **kwargs) -> bool:
     """``rclpy.init`` without rclpy's signal handlers (see :func:`install_stop_handlers`); False
-    (one line on stderr) when rcl refuses the arguments or a file."""
+    (one line on stderr) when a ``--params-file`` is not UTF-8 text or a directory, or when rcl
+    refuses the arguments or a file."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    from ..model.config import ConfigError, read_text
+
+    _ARGV[:] = list(sys.argv if args is None else args)
+    try:
+        for path in _params_files(args):  # rcl says only "Error parsing a event near line 0"
+            read_text(path)
+    except ConfigError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr, flush=True)
+        return False
     kwargs.setdefault("signal_handler_options", SignalHandlerOptions.NO)
     try:
         rclpy.init(args=args, **kwargs)
@@ -66,7 +102,8 @@ def unknown_keys(node, allowed, argv=None) -> str | None:
         return None
     key = unknown[0]
     return (
-        f"unknown parameter '{key}'{file_line(key, argv)} for {node.get_name()}: "
+        f"unknown parameter '{key}'{file_line(key, argv, node.get_fully_qualified_name())} "
+        f"for {node.get_name()}: "
         f"allowed {', '.join(sorted(allowed))}"
     )
 

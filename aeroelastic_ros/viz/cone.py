@@ -296,6 +296,7 @@ def main(argv=None) -> int:
         return int(e.code or 0)
     try:
         from ..model.config import load_wing, parse_set
+        from ..nodes.keys import check_node_sections
 
         fr = _floats(args.speeds, "--speeds")
         if any(not (0 < f < 2) for f in fr):
@@ -306,6 +307,7 @@ def main(argv=None) -> int:
         if not args.output.endswith(".rrd"):
             raise ValueError(f"--output {args.output!r}: expected a .rrd file name")
         wing = load_wing(args.config, parse_set(args.set))
+        check_node_sections(args.config)  # the nodes' refusals hold for every command
         data = compute(
             wing,
             sorted(fr),

@@ -1,0 +1,71 @@
+"""The parameters each node takes in its own section of a params file, without ROS: the commands
+(``flutter``, ``simulate``, ``run``, ``flight-test``) refuse what the nodes refuse, before
+anything runs, with the nodes' own one-line message.
+
+A node refuses a start-up key of its section that it did not declare, unless it is a wing key
+(``SPECS``: they reach every node from ``/**``); its message lists ``allowed``, the set it hands
+to :func:`aeroelastic_ros.nodes.runner.unknown_keys`. ``NODE_KEYS`` holds those sets as the
+nodes print them; test/test_robustness_input.py starts each node and compares its message with
+the commands' word for word, so a parameter added to a node and not here fails there.
+"""
+
+from __future__ import annotations
+
+from ..model.config import ConfigError, param_lines, read_sections
+from ..model.params import SPECS
+
+ROS_KEYS = frozenset({"use_sim_time", "start_type_description_service"})  # rclpy declares them
+_SIMULATOR = ("dt", "rate_factor", "publish_clock", "clock_period_s", "amplitude_limit_xi",
+              "amplitude_limit_alpha", "max_event_lead_s", "max_events_per_s", "t0",
+              "wait_for_clock_nodes", "wait_for_clock_timeout_s")  # fmt: skip
+_PULSE = ("schedule_kind", "schedule_t_start", "schedule_amplitude", "schedule_tau_p",
+          "schedule_tau_w", "period_s", "periodic_kind", "periodic_amplitude", "periodic_tau_p",
+          "periodic_tau_w", "demand_kind", "demand_amplitude", "demand_tau_p", "demand_tau_w",
+          "demand_lead_s", "send_ahead_s")  # fmt: skip
+_MONITOR = ("zeta_threshold", "significance", "centre_band", "centre_min_cycles",
+            "window_half_cycles", "min_half_cycles", "fast_half_cycles", "period_tolerance",
+            "quiet_amplitude", "quiet_snr", "max_point_se", "hysteresis_rel", "hysteresis_sigma",
+            "smoothing_ratio", "initial_period_s", "min_period_s", "max_period_s", "max_gap_s",
+            "stale_periods", "noise_memory_samples", "max_fit_samples", "pencil_order",
+            "mix_ratio", "pencil_samples_per_period", "diagnostic_period_s", "phase_depth",
+            "decay_window_s", "min_decay_s", "sweep_bootstrap", "sweep_pitch")  # fmt: skip
+_RECORDER = ("topics", "topic_regex", "output", "chunk_size", "compression")
+_BRIDGE = ("mode", "url", "rrd_path", "port", "flush_period_s", "phase_stride", "color_by",
+           "color_span_s", "window_s", "phase_window_s")  # fmt: skip
+NODE_KEYS: dict[str, frozenset[str]] = {  # node -> the ``allowed`` of its refusal
+    "simulator": frozenset({*SPECS, *_SIMULATOR}),
+    "pulse_injector": frozenset({*_PULSE, *ROS_KEYS}),
+    "flutter_monitor": frozenset({*_MONITOR, *ROS_KEYS}),
+    "recorder": frozenset({*_RECORDER, *ROS_KEYS}),
+    "rerun_bridge": frozenset(_BRIDGE),
+}
+
+
+def refusal(key: str, where: str, node: str, allowed) -> str:
+    """The nodes' one line for an unknown key (``where``: ' (FILE:LINE)' or '')."""
+    return f"unknown parameter '{key}'{where} for {node}: allowed {', '.join(sorted(allowed))}"
+
+
+def _leaves(params: dict, prefix: str = "") -> list[str]:
+    """Parameter names as rcl makes them: nested mappings joined by '.'."""
+    out = []
+    for k, v in params.items():
+        name = f"{prefix}{k}"
+        out += _leaves(v, name + ".") if isinstance(v, dict) and v else [name]
+    return out
+
+
+def check_node_sections(path: str) -> None:
+    """ConfigError (the nodes' message, FILE:LINE) for a key that a node would refuse in its own
+    section ('simulator:' or '/simulator:'; the alphabetically first, as the node picks it);
+    sections of other nodes are left alone, as rcl leaves them."""
+    sections, _ = read_sections(path)
+    for section, params in sections.items():
+        node = section[1:] if section.startswith("/") else section
+        if node not in NODE_KEYS:
+            continue
+        allowed = NODE_KEYS[node]
+        bad = sorted(k for k in _leaves(params) if k not in {*allowed, *SPECS, *ROS_KEYS})
+        if bad:
+            line = param_lines(path).get("/" + node, {}).get(bad[0], 1)
+            raise ConfigError(refusal(bad[0], f" ({path}:{line})", node, allowed))
