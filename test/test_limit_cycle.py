@@ -1,7 +1,8 @@
 """Cubic pitch stiffness (β_α = 10, paper section): a supercritical Hopf bifurcation at V_F.
 
 Above V_F the blast response settles on a limit cycle whose pitch amplitude converges with the
-step (as h²), grows like sqrt(V − V_F) and is about 0.446 sqrt(ΔV/V_F) rad; below V_F the motion
+step (as h²), grows like sqrt(V − V_F) and is about 0.446 sqrt(ΔV/V_F) rad (a regression pin:
+the model's own number, docs/flutter_from_response.md); below V_F the motion
 decays at the linear rate (no cycle); the phase-space monitor calls the cycle a centre, and the
 same speed without the cubic term growth.
 """
@@ -63,19 +64,38 @@ def test_limit_cycle_amplitude_converges_with_the_step(wing):
     assert d2 / A[2] < 5e-4
 
 
-def test_amplitude_grows_like_sqrt_of_the_excess_speed(wing):
+EPS = np.array([0.005, 0.01, 0.02])
+
+
+@pytest.fixture(scope="module")
+def cycles(wing):
+    """Pitch amplitudes at (1 + ε) V_F, each checked to have (nearly) settled."""
     w, V_F = wing
-    eps = np.array([0.005, 0.01, 0.02])
     A = []
-    for e in eps:
+    for e in EPS:
         hist = run(w, (1 + e) * V_F)
         a_end, a_before = amplitude(hist), amplitude(hist, at=1250.0)
-        assert abs(a_end - a_before) < 5e-3 * a_end, (e, a_end, a_before)  # settled
+        assert abs(a_end - a_before) < 5e-3 * a_end, (e, a_end, a_before)  # nearly settled
         A.append(a_end)
-    slope, icpt = np.polyfit(np.log(eps), np.log(A), 1)
-    assert slope == pytest.approx(0.5, abs=0.05)  # measured 0.502
-    assert np.exp(icpt) == pytest.approx(0.446, rel=0.03)  # A ≈ 0.446 sqrt(ΔV/V_F) rad
-    assert A[1] == pytest.approx(0.446 * np.sqrt(0.01), rel=0.01)
+    return np.array(A)
+
+
+def test_amplitude_grows_like_sqrt_of_the_excess_speed(cycles):
+    """A supercritical Hopf bifurcation: amplitude ∝ sqrt(V − V_F) (normal-form theory)."""
+    slope, _ = np.polyfit(np.log(EPS), np.log(cycles), 1)
+    assert slope == pytest.approx(0.5, abs=0.05)  # measured 0.503 (settled runs)
+
+
+@pytest.mark.regression
+def test_pin_limit_cycle_coefficient(cycles):
+    """Pin, not a reference: the coefficient of A = c sqrt(ΔV/V_F) is the model's own output.
+    Settled cycles (``scripts/response_numbers limit-cycles``: h 0.05, amplitude change below
+    1e-7 per cycle over the last 20) give A/sqrt(ΔV/V_F) = 0.4453, 0.4459, 0.4472 at ΔV/V_F =
+    0.005, 0.01, 0.02 and a fit of 0.453 (ΔV/V_F)^0.503; these shorter runs (τ 1500, h 0.2)
+    are within 0.2 % of them."""
+    _, icpt = np.polyfit(np.log(EPS), np.log(cycles), 1)
+    assert np.exp(icpt) == pytest.approx(0.446, rel=0.03)
+    assert cycles[1] == pytest.approx(0.446 * np.sqrt(0.01), rel=0.01)
 
 
 @pytest.mark.parametrize("eps", [-0.02, -0.01])
