@@ -34,15 +34,30 @@ COMMANDS = {  # command -> arguments after the file (each must refuse before it 
     "run": ["--ready-timeout", "0"],
     "flight-test": ["--bags", "never_bags"],
 }
-# What issue 13 saw before (the baseline of the table in docs/robustness.md)
-BEFORE = {
-    "not text (nodes)": "exit 1, a 37-line UnicodeDecodeError traceback from runner.rcl_error_text",
-    "not text (commands)": "exit 2, one line without the file name",
-    "a directory": "'No such file or directory' / 'not found'",
-    "empty file": "commands: 'expected a mapping'; four nodes started without a word",
-    "node-section key (commands)": "flutter and simulate accepted it",
-    "node-section key (nodes)": "every node named the simulator's line (unknown.yaml:25)",
-}
+_TEXT = [k for k, v in NOT_TEXT.items() if v is not None]
+_ONE_LINE = "refused: exit 2, one line naming the file"
+# The table of docs/robustness.md (test_robustness_table.py): attack, count tried, what issue 13
+# saw before, what happens now; the counts are those of the tests below.
+ATTACKS = [
+    ("params file not UTF-8 (" + ", ".join(_TEXT) + ") to every node", len(_TEXT) * len(NODES),
+     "exit 1, a 37-line UnicodeDecodeError traceback from runner.rcl_error_text",
+     f"{_ONE_LINE}, the line and column of the first bad byte, before rcl"),
+    ("the same files to every command", len(_TEXT) * len(COMMANDS),
+     "exit 2, one line without the file name", f"{_ONE_LINE}, line and column"),
+    ("a directory as the params file, to every node and command", len(NODES) + len(COMMANDS),
+     "'No such file or directory' / 'not found' / rcl's 'Error parsing a event near line 0'",
+     f"{_ONE_LINE}: 'is a directory, not a params file'"),
+    ("an empty params file (" + ", ".join(EMPTY) + ") to every command",
+     len(EMPTY) * len(COMMANDS), "commands: 'expected a mapping'; four nodes started silently",
+     f"{_ONE_LINE}: 'empty params file', the wing goes in '/**'; nodes unchanged: rcl takes an "
+     "empty file as no parameters"),
+    ("an unknown key in a node's own section and, before it, in another node's", len(NODES),
+     "every node named the first line with the key (unknown.yaml:25, the simulator's)",
+     "refused: exit 2, the line in the node's own section"),
+    ("an unknown key in '/**'", 1, "-", "refused: exit 2, the line in '/**'"),
+    ("a key a node refuses, in its section, to flutter and simulate", 2 * len(NODES),
+     "accepted", "refused: exit 2, the node's own message word for word (FILE:LINE)"),
+]  # fmt: skip
 
 
 def write(tmp: Path, label: str, data: bytes | None) -> Path:

@@ -20,7 +20,7 @@ MODULES = [
     "test_robustness_startup", "test_robustness_config", "test_robustness_runtime_params",
     "test_robustness_properties", "test_robustness_events", "test_robustness_numerics",
     "test_robustness_signals", "test_robustness_faults", "test_robustness_restart",
-    "test_robustness_exposure", "test_robustness_security",
+    "test_robustness_exposure", "test_robustness_security", "test_robustness_input",
 ]  # fmt: skip
 OK_START = "refused: exit 2, one stderr line naming it, no traceback"
 
@@ -80,6 +80,12 @@ def config_rows():
             outcome = "refused: exit 2, one line with the key and its line, nothing started"
         rows.append([node, kind, outcome])
     return rows
+
+
+def input_rows():
+    import test_robustness_input as t
+
+    return [list(a) for a in t.ATTACKS]
 
 
 def runtime_rows():
@@ -145,6 +151,9 @@ def render() -> str:
     lines += _table(["node", "parameter", "bad values tried", "what happened"], startup_rows())
     lines += ["### Config files (test_robustness_config.py)", ""]
     lines += _table(["node", "file", "what happened"], config_rows())
+    lines += ["### Files that are not text, and other input (test_robustness_input.py)", ""]
+    lines += ["Baseline: what the issue 13 attack run saw before the change.", ""]
+    lines += _table(["attack", "count tried", "before (issue 13)", "now"], input_rows())
     lines += ["### Parameters at run time (`SetParameters`, test_robustness_runtime_params.py)", ""]
     lines += _table(["node", "values", "what happened"], runtime_rows())
     lines += ["### Events over DDS (test_robustness_events.py)", ""]
