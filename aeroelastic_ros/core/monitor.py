@@ -27,7 +27,7 @@ from ..model.phase_space import MonitorParams, PhaseSpaceMonitor
 from .sweep_tracker import DecayWindow, SweepTracker
 from .telemetry import StampCounter, read_joint_state, read_point_stamped
 
-__all__ = ["MONITOR_SPECS", "MonitorCore", "monitor_params"]
+__all__ = ["MONITOR_SPECS", "NODE_SPECS", "MonitorCore", "monitor_params"]
 
 _TABLE = {  # MonitorParams field -> (description, low, high); defaults are MonitorParams' own
     "zeta_threshold": ("|zeta| needed beyond significance for a stable/unstable call", 0.0, 0.5),
@@ -62,6 +62,27 @@ MONITOR_SPECS: dict[str, Spec] = {
     for name, (desc, lo, hi) in _TABLE.items()
 }  # fmt: skip
 """The phase-space monitor's parameters (all may change at run time)."""
+
+NODE_SPECS: dict[str, Spec] = {
+    s.name: s
+    for s in [
+        Spec("diagnostic_period_s", "float", "period of the regular /diagnostics (steady clock)",
+             "s", 0.05, 60.0, default=1.0),
+        Spec("drain_period_s", "float", "period at which the queued samples are taken", "s",
+             0.005, 0.5, default=0.05),
+        Spec("phase_depth", "int", "queue depth of the reliable telemetry subscriptions", "-",
+             10, 1_000_000, default=1000),
+        Spec("decay_window_s", "float", "free decay identified after each pulse (sim time)",
+             "s", 0.2, 60.0, default=1.5),
+        Spec("min_decay_s", "float", "a decay cut short by a new config is used if this long",
+             "s", 0.1, 60.0, default=0.5),
+        Spec("sweep_bootstrap", "int", "bootstrap replicates of each identification (0: none)",
+             "-", 0, 2000, default=200),
+        Spec("sweep_pitch", "int", "1: also identify from alpha (wing/joint_states), for noisy "
+             "data; costs a second 1 kHz stream", "-", 0, 1, default=0),
+    ]
+}  # fmt: skip
+"""The monitor node's own parameters (beside :data:`MONITOR_SPECS`)."""
 
 RING = 4096  # samples kept for late configurations and acceptances (4 s at 1 kHz)
 CHUNK = 50  # samples judged at once: a change of verdict is reported within 50 ms of sim time

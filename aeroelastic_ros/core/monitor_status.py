@@ -60,7 +60,7 @@ def sweep_status(window, t: np.ndarray, alpha, point, pred) -> dict:
     gaps = int(np.count_nonzero(d > 1.5 * np.median(d))) if d.size else 0
     least = min(m, key=lambda q: q.zeta)
     values = {
-        "speed": _num(window.speed),
+        "speed": repr(float(window.speed)),  # exact: the director finds its step by it
         "samples": str(t.size),
         "gaps": str(gaps),
         "duration_s": _num(float(t[-1] - t[0])),

@@ -5,14 +5,15 @@ that wakes late does the missed samples at once (each keeps its own stamp), unle
 than ``max_behind_s`` behind: then it re-anchors (sim time lags wall time from then on; no
 sample is skipped). :class:`Lateness` keeps the histogram of (publish − due) times over the run.
 
-:func:`set_realtime` asks for SCHED_FIFO for the calling thread, as ros2_control does for its
-loop (a thread made later inherits its creator's policy, so it is called in the loop thread).
+:func:`set_realtime` asks for SCHED_FIFO, as ros2_control does for its loop, for the whole
+process (see there why), with the loop thread one priority above the rest.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 
 import numpy as np
@@ -21,13 +22,28 @@ __all__ = ["Lateness", "Pacer", "set_realtime"]
 
 
 def set_realtime(priority: int) -> str | None:
-    """SCHED_FIFO at ``priority`` (1-99) for the calling thread, or SCHED_OTHER for 0.
-    Returns None on success, else why not (e.g. no CAP_SYS_NICE): the caller logs it."""
+    """SCHED_FIFO for every thread of this process: ``priority`` (1-99) for the calling (paced)
+    thread, one less for the others; SCHED_OTHER for all with 0. Returns None on success, else
+    why not (e.g. no CAP_SYS_NICE): the caller logs it.
+
+    Process-wide, not only the paced thread as in C++: the paced thread needs the GIL, which any
+    other thread of the process may hold, and its publish takes DDS locks that DDS's own threads
+    hold; a neighbour's load that preempts one of them would stall the paced thread (priority
+    inversion). They do little work, so running them at FIFO costs the machine nothing."""
+    me = threading.get_native_id()
     try:
-        if priority > 0:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
-        else:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [me]
+    try:
+        for tid in sorted(tids, key=lambda t: t != me):  # the caller first: it must succeed
+            if priority > 0:
+                p = int(priority) if tid == me else max(int(priority) - 1, 1)
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(p))
+            else:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+    except ProcessLookupError:  # a thread ended meanwhile
+        pass
     except (AttributeError, OSError) as e:
         return f"SCHED_FIFO priority {priority} not granted ({e}); pacing at normal priority"
     return None

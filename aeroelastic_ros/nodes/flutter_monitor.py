@@ -25,35 +25,15 @@ from geometry_msgs.msg import PointStamped, Vector3Stamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from ..core.monitor import MONITOR_SPECS, MonitorCore
+from ..core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
 from ..core.monitor_status import phase_status, prediction_values, sweep_status
 from ..core.sweep_worker import SweepWorker
 from ..core.telemetry import read_string
-from ..model.params import Spec
 from ..model.phase_space import LIMIT_CYCLE, UNSTABLE
 from . import qos, runner
 from .base import AeroNode
 
 NODE_NAME = "flutter_monitor"
-NODE_SPECS: dict[str, Spec] = {
-    s.name: s
-    for s in [
-        Spec("diagnostic_period_s", "float", "period of the regular /diagnostics (steady clock)",
-             "s", 0.05, 60.0, default=1.0),
-        Spec("drain_period_s", "float", "period at which the queued samples are taken", "s",
-             0.005, 0.5, default=0.05),
-        Spec("phase_depth", "int", "queue depth of the reliable telemetry subscriptions", "-",
-             10, 1_000_000, default=1000),
-        Spec("decay_window_s", "float", "free decay identified after each pulse (sim time)",
-             "s", 0.2, 60.0, default=1.5),
-        Spec("min_decay_s", "float", "a decay cut short by a new config is used if this long",
-             "s", 0.1, 60.0, default=0.5),
-        Spec("sweep_bootstrap", "int", "bootstrap replicates of each identification (0: none)",
-             "-", 0, 2000, default=200),
-        Spec("sweep_pitch", "int", "1: also identify from alpha (wing/joint_states), for noisy "
-             "data; costs a second 1 kHz stream", "-", 0, 1, default=0),
-    ]
-}  # fmt: skip
 DYNAMIC = (*MONITOR_SPECS, "diagnostic_period_s")
 
 

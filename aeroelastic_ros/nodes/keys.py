@@ -4,41 +4,30 @@ anything runs, with the nodes' own one-line message.
 
 A node refuses a start-up key of its section that it did not declare, unless it is a wing key
 (``SPECS``: they reach every node from ``/**``); its message lists ``allowed``, the set it hands
-to :func:`aeroelastic_ros.nodes.runner.unknown_keys`. ``NODE_KEYS`` holds those sets as the
-nodes print them; test/test_robustness_input.py starts each node and compares its message with
-the commands' word for word, so a parameter added to a node and not here fails there.
+to :func:`aeroelastic_ros.nodes.runner.unknown_keys`. ``NODE_KEYS`` reads those sets from the
+nodes' own Spec tables; test/test_robustness_input.py starts each node and compares its message
+with the commands' word for word.
 """
 
 from __future__ import annotations
 
+from ..core import bridge, monitor, recording, simulation
 from ..model.config import ConfigError, param_lines, read_sections
 from ..model.params import SPECS
 
 ROS_KEYS = frozenset({"use_sim_time", "start_type_description_service"})  # rclpy declares them
-_SIMULATOR = ("dt", "rate_factor", "publish_clock", "clock_period_s", "amplitude_limit_xi",
-              "amplitude_limit_alpha", "max_event_lead_s", "max_events_per_s", "t0",
-              "wait_for_clock_nodes", "wait_for_clock_timeout_s")  # fmt: skip
 _PULSE = ("schedule_kind", "schedule_t_start", "schedule_amplitude", "schedule_tau_p",
           "schedule_tau_w", "period_s", "periodic_kind", "periodic_amplitude", "periodic_tau_p",
           "periodic_tau_w", "demand_kind", "demand_amplitude", "demand_tau_p", "demand_tau_w",
           "demand_lead_s", "send_ahead_s")  # fmt: skip
-_MONITOR = ("zeta_threshold", "significance", "centre_band", "centre_min_cycles",
-            "window_half_cycles", "min_half_cycles", "fast_half_cycles", "period_tolerance",
-            "quiet_amplitude", "quiet_snr", "max_point_se", "hysteresis_rel", "hysteresis_sigma",
-            "smoothing_ratio", "initial_period_s", "min_period_s", "max_period_s", "max_gap_s",
-            "stale_periods", "noise_memory_samples", "max_fit_samples", "pencil_order",
-            "mix_ratio", "pencil_samples_per_period", "diagnostic_period_s", "phase_depth",
-            "decay_window_s", "min_decay_s", "sweep_bootstrap", "sweep_pitch")  # fmt: skip
-_RECORDER = ("topics", "topic_regex", "output", "chunk_size", "compression")
-_BRIDGE = ("mode", "url", "rrd_path", "port", "flush_period_s", "phase_stride", "color_by",
-           "color_span_s", "window_s", "phase_window_s")  # fmt: skip
 NODE_KEYS: dict[str, frozenset[str]] = {  # node -> the ``allowed`` of its refusal
-    "simulator": frozenset({*SPECS, *_SIMULATOR}),
+    "simulator": frozenset({*SPECS, *simulation.NODE_SPECS}),
     "pulse_injector": frozenset({*_PULSE, *ROS_KEYS}),
-    "flutter_monitor": frozenset({*_MONITOR, *ROS_KEYS}),
-    "recorder": frozenset({*_RECORDER, *ROS_KEYS}),
-    "rerun_bridge": frozenset(_BRIDGE),
+    "flutter_monitor": frozenset({*monitor.MONITOR_SPECS, *monitor.NODE_SPECS}),
+    "recorder": frozenset(recording.NODE_SPECS),
+    "rerun_bridge": frozenset(bridge.NODE_SPECS),
 }
+"""From the nodes' own Spec tables (ROS-free, in :mod:`aeroelastic_ros.core`)."""
 
 
 def refusal(key: str, where: str, node: str, allowed) -> str:

@@ -1,9 +1,4 @@
-"""The interface of docs/interfaces.md in one place: topic names and their QoS profiles.
-
-Topic names are **relative** (``wing/phase``), so a namespace moves a whole wing
-(``--ros-args -r __ns:=/left`` gives ``/left/wing/phase``); ``/diagnostics`` and ``/clock`` are
-absolute, as ROS tools expect them (a launch with a namespace remaps ``/clock`` to the wing's own,
-see aeroelastic_ros/launcher.py).
+"""The QoS profiles of docs/interfaces.md in one place (the topic names: :mod:`..topics`).
 
 ``TOPIC_QOS`` maps each topic to its publisher profile (REP 2003: telemetry reliable, latched
 state transient_local). Subscriber profiles: :data:`TELEMETRY_IN` for consumers that must get
@@ -28,19 +23,20 @@ __all__ = [
     "profile",
 ]  # fmt: skip
 
-JOINT_STATES = "wing/joint_states"
-PHASE = "wing/phase"
-LOAD_FACTOR = "wing/load_factor"
-AERO_LOAD = "wing/aero_load"
-CONFIG = "wing/config"
-EVENTS_TOPIC = "wing/events"
-FEEDBACK = "wing/event_feedback"
-ESTIMATE = "wing/flutter_estimate"
-PREDICTION = "wing/flutter_prediction"
-DIAGNOSTICS_TOPIC = "/diagnostics"
-CLOCK_TOPIC = "/clock"
-TELEMETRY_TOPICS = (JOINT_STATES, PHASE, LOAD_FACTOR, AERO_LOAD)
-"""The four 1 kHz topics of every sample, in the order the simulator publishes them."""
+from ..topics import (  # noqa: E402  the names, re-exported beside their profiles
+    AERO_LOAD,
+    CONFIG,
+    ESTIMATE,
+    FEEDBACK,
+    JOINT_STATES,
+    LOAD_FACTOR,
+    PHASE,
+    PREDICTION,
+)
+from ..topics import CLOCK as CLOCK_TOPIC  # noqa: E402
+from ..topics import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: E402
+from ..topics import EVENTS as EVENTS_TOPIC  # noqa: E402
+from ..topics import TELEMETRY as TELEMETRY_TOPICS  # noqa: E402
 
 
 def profile(

@@ -12,7 +12,6 @@ complete chunk; SIGINT / SIGTERM finish the bag.
 
 from __future__ import annotations
 
-import datetime
 import os
 import re
 import signal
@@ -21,57 +20,23 @@ import time
 
 from ..bag import definitions
 from ..bag.qos import subscription_qos
-from ..bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from ..bag.writer import BagWriter
 from ..contracts import parse_config
+from ..core.recording import (
+    DISCOVERY_PERIOD_S,
+    DRAIN_PERIOD_S,
+    FLUSH_PERIOD_S,
+    NODE_SPECS,
+    SUBSCRIPTION_DEPTH,
+    resolve_output,
+)
 from ..core.telemetry import StampCounter, read_stamp, read_string
-from ..model.params import Spec
 from . import qos, runner
 from .base import AeroNode
-
-DEFAULT_TOPICS = [*qos.TELEMETRY_TOPICS, qos.CONFIG, qos.EVENTS_TOPIC, qos.FEEDBACK,
-                  qos.ESTIMATE, qos.PREDICTION, qos.DIAGNOSTICS_TOPIC]  # fmt: skip
-"""docs/interfaces.md, every topic except /clock (names relative to the node's namespace)."""
-SUBSCRIPTION_DEPTH = 10000
-DRAIN_PERIOD_S = 0.05
-DISCOVERY_PERIOD_S = 0.5
-FLUSH_PERIOD_S = 0.5
-STATUS_TASK = "bag"
-
-NODE_SPECS: dict[str, Spec] = {
-    s.name: s
-    for s in [
-        Spec("topics", "str_array", "exact topic names to record (plus those matching "
-             "topic_regex; relative names are in the node's namespace)", default=DEFAULT_TOPICS),
-        Spec("topic_regex", "str", "record every topic whose full name matches this regex ('' = "
-             "none; a relative one is in the node's namespace)", default="wing/.*"),
-        Spec("output", "str", "bag path ('' = bags/<UTC timestamp>.mcap; a folder: a bag in "
-             "it)", default=""),
-        Spec("chunk_size", "int", "uncompressed bytes per chunk (a chunk is also closed every "
-             "0.5 s)", "B", 1, 1 << 31, default=DEFAULT_CHUNK_SIZE),
-        Spec("compression", "choice", "chunk compression", choices=tuple(sorted(COMPRESSIONS)),
-             default="zstd"),
-    ]
-}  # fmt: skip
 
 
 class ConfigError(ValueError):
     """A parameter value the recorder cannot work with."""
-
-
-def default_output(now: datetime.datetime | None = None) -> str:
-    """``bags/<UTC timestamp>.mcap``."""
-    now = now or datetime.datetime.now(datetime.UTC)
-    return os.path.join("bags", now.strftime("%Y%m%dT%H%M%SZ") + ".mcap")
-
-
-def resolve_output(output: str) -> str:
-    """The bag file for the ``output`` parameter ('' or a folder: a timestamped file in it)."""
-    if not output:
-        return default_output()
-    output = os.path.expanduser(output)
-    if output.endswith(os.sep) or os.path.isdir(output):
-        return os.path.join(output, os.path.basename(default_output()))
-    return output
 
 
 class Recorder(AeroNode):
@@ -198,7 +163,7 @@ class Recorder(AeroNode):
                   "topics": " ".join(sorted(self._subs))}  # fmt: skip
         for topic, c in self.counters.items():
             values.update(c.as_dict(f"{topic.rsplit('/', 1)[-1]}_"))
-        self.publish_status(self.status(STATUS_TASK, level, message, values))
+        self.publish_status(self.status("bag", level, message, values))
 
     def close(self) -> bool:
         """Write what is still queued and finish the bag (summary section). True if complete."""

@@ -15,7 +15,6 @@ only), ``flush_period_s``, ``series_hz``, ``phase_stride``, ``color_by`` time | 
 
 from __future__ import annotations
 
-import datetime
 import os
 import sys
 
@@ -27,56 +26,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..contracts import parse_config
+from ..core.bridge import NODE_SPECS, default_rrd, has_display
 from ..core.telemetry import StampCounter, read_joint_state, read_point_stamped
-from ..model.params import Spec
 from ..viz.blueprint import make_blueprint
 from ..viz.collector import Collector
-from ..viz.sinks import MODES, close_sink, open_sink
+from ..viz.sinks import close_sink, open_sink
 from . import qos, runner
 from .base import AeroNode
 
-NODE_SPECS: dict[str, Spec] = {
-    s.name: s
-    for s in [
-        Spec("mode", "choice", "where the recording goes (spawn without a display: save)",
-             choices=MODES, default="spawn"),
-        Spec("url", "str", "gRPC address of a viewer or server (mode grpc)",
-             default="rerun+http://127.0.0.1:9876/proxy"),
-        Spec("rrd_path", "str", ".rrd file to write (mode save; '' = bags/rerun-<UTC>.rrd)",
-             default=""),
-        Spec("port", "int", "port on 127.0.0.1 (modes spawn, serve)", "-", 1, 65535,
-             default=9876),
-        Spec("flush_period_s", "float", "period of the bulk logging", "s", 0.005, 10.0,
-             default=0.25),
-        Spec("series_hz", "float", "min/max points per second kept in the time series (what a "
-             "screen shows; the bag has every sample)", "1/s", 1.0, 1e5, default=200.0),
-        Spec("phase_stride", "int", "keep every n-th sample in the 3-D line", "-", 1, 1000,
-             default=4),
-        Spec("color_by", "choice", "colour of the 3-D line", choices=("time", "verdict"),
-             default="time"),
-        Spec("color_span_s", "float", "sim time over which the time colours run once", "s", 0,
-             1e6, True, default=60.0),
-        Spec("window_s", "float", "time series show this long before the cursor (0: all)", "s",
-             0, 1e6, default=30.0),
-        Spec("phase_window_s", "float", "the 3-D line shows this long before the cursor "
-             "(0: all)", "s", 0, 1e6, default=0.0),
-    ]
-}  # fmt: skip
 MESSAGES = [  # (topic, type, QoS, the Collector's name for it)
     (qos.ESTIMATE, Vector3Stamped, qos.EVENTS, "/wing/flutter_estimate"),
     (qos.DIAGNOSTICS_TOPIC, DiagnosticArray, qos.DIAGNOSTICS_IN, "/diagnostics"),
     (qos.CONFIG, String, qos.LATCHED, "/wing/config"),
     (qos.PREDICTION, Vector3Stamped, qos.LATCHED, "/wing/flutter_prediction"),
 ]
-
-
-def has_display() -> bool:
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def default_rrd() -> str:
-    now = datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%SZ")
-    return os.path.join("bags", f"rerun-{now}.rrd")
 
 
 class RerunBridge(AeroNode):

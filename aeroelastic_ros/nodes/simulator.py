@@ -94,8 +94,8 @@ class Simulator(AeroNode):
 
     def start(self):
         sys.setswitchinterval(0.001)  # the paced thread waits at most 1 ms for the GIL
+        self.flutter.start()  # before the loop, which sets the priority of every thread
         self.loop_thread.start()
-        self.flutter.start()
 
     def stop(self):
         self.halt.set()

@@ -17,7 +17,8 @@ import time
 
 import rerun as rr
 
-MODES = ("spawn", "grpc", "save", "serve")
+from ..core.bridge import MODES  # noqa: E402
+
 LOCALHOST = "127.0.0.1"
 
 
