@@ -8,6 +8,7 @@
     aeroelastic-ros flight-test CONFIG    the main job: a scripted flutter test flight
     aeroelastic-ros replay BAG ...        republish a recorded bag, like ros2 bag play
     aeroelastic-ros view BAG [-o RRD]     the rerun views of a recorded bag
+    aeroelastic-ros bag reindex BAG       repair a bag that did not finish, like ros2 bag reindex
     aeroelastic-ros cone CONFIG -o RRD    the cone of stability (Fig. 13) over sweep
 
 Bad input prints one line on stderr and exits with status 2.
@@ -126,6 +127,7 @@ DELEGATES = {
     "flight-test": (".flight_test", "the main job: a scripted flutter test flight"),
     "replay": (".bag.replay", "republish a recorded MCAP bag"),
     "view": (".viz.view", "rerun views of a recorded MCAP bag"),
+    "bag": (".bag.command", "bag tools: 'bag reindex BAG' repairs a bag that did not finish"),
     "cone": (".viz.cone", "the paper's Fig. 13 cone of stability as a rerun recording"),
 }
 

@@ -134,8 +134,9 @@ def synthetic_messages(n=400, dt=0.005, growth=0.08):
 
 
 def write_bag(path, messages, chunk_size=768 * 1024):
-    """A rosbag2-layout MCAP written by the project's recorder writer (CDR from rclpy, channel
-    QoS and type hash metadata); log time = 1e9 s + sim time."""
+    """A bag written by the project's recorder writer (a folder, or a bare file for a path
+    ending in .mcap; CDR from rclpy, channel QoS and type hash metadata); log time = 1e9 s +
+    sim time."""
     from aeroelastic_ros.bag.writer import BagWriter
 
     w = BagWriter(str(path), chunk_size=chunk_size)
@@ -255,13 +256,15 @@ def test_collector_logs_every_sample_and_drops_non_finite(tmp_path):
 
 
 # ---- view on a real bag -----------------------------------------------------------------------
-def test_view_converts_a_bag(tmp_path):
-    bag = tmp_path / "run"
-    bag.mkdir()
+@pytest.mark.parametrize("layout", ["folder", "mcap_in_folder", "old_bare_file"])
+def test_view_converts_a_bag(tmp_path, capsys, layout):
+    bag = tmp_path / ("run.mcap" if layout == "old_bare_file" else "run")
     msgs = synthetic_messages(n=400)
-    write_bag(bag / "run_0.mcap", msgs)
+    write_bag(bag, msgs)
     out = tmp_path / "run.rrd"
-    assert view.main([str(bag), "-o", str(out)]) == 0
+    arg = bag / "run_0.mcap" if layout == "mcap_in_folder" else bag
+    assert view.main([str(arg), "-o", str(out)]) == 0
+    assert "incomplete" not in capsys.readouterr().err
     verify(out)
     c = rrd_contents(str(out))
     n_phase = sum(tp == "/wing/phase" for tp, _ in msgs)
@@ -296,7 +299,8 @@ def test_view_reads_an_unfinished_bag_up_to_its_tail(tmp_path, capsys):
     assert 0 < complete < 400
     out = tmp_path / "cut.rrd"
     assert view.main([str(cut), "-o", str(out)]) == 0
-    assert "ends early" in capsys.readouterr().err
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "is incomplete" in err[0] and "bag reindex" in err[0], err
     verify(out)
     assert rrd_contents(str(out))["/response/xi"]["rows"] == complete
 

@@ -1,21 +1,32 @@
-"""Reading bags back: finished files through their index, unfinished ones chunk by chunk.
+"""Reading bags back, finished or not, on the ``mcap`` library's public readers.
 
-A recorder killed with SIGKILL leaves no summary and maybe a truncated last record; such a
-file is read linearly with CRC checks and yields every message of its complete chunks.
+A bag is a rosbag2 folder (``metadata.yaml`` and its ``.mcap`` files) or one ``.mcap`` file (the
+old layout). A finished file is read through its summary and chunk indexes (``SeekingReader``).
+A file without one (the recorder was killed, or the disk filled up) is read linearly
+(``StreamReader``, CRCs checked) up to its last complete record: a read that runs into the end of
+the file mid-record is the expected end of such a file, and :attr:`Bag.incomplete` says so in one
+line; anything else that fails to parse is a :class:`BagError` naming the byte, never a quiet end.
 """
 
+import os
 import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
-from io import BytesIO
-from typing import BinaryIO
 
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import InvalidMagic, McapError
-from mcap.opcode import Opcode
+import zstandard
+from mcap.exceptions import EndOfFile, McapError, RecordLengthLimitExceeded
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import get_chunk_data_stream
+from mcap.records import Channel, Header, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from aeroelastic_ros.bag import metadata as bag_metadata
+from aeroelastic_ros.bag.layout import MAGIC, METADATA_FILE, BagError, check_mcap_file, folder_files
+
+# What a damaged record raises inside the mcap reader (CRCValidationError is a ValueError).
+_DAMAGED = (McapError, struct.error, ValueError, zstandard.ZstdError)
+# What running out of bytes mid-record raises (RecordLengthLimitExceeded: the record is longer
+# than the whole file, with the limit set to the file's size).
+_TRUNCATED = (EndOfFile, struct.error, RecordLengthLimitExceeded)
 
 
 @dataclass(frozen=True)
@@ -28,6 +39,7 @@ class ChannelInfo:
     message_encoding: str
     schema_encoding: str
     metadata: dict = field(hash=False, compare=False)
+    schema: Schema | None = field(default=None, hash=False, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -38,6 +50,7 @@ class BagMessage:
     log_time: int
     publish_time: int
     data: bytes
+    sequence: int = 0
 
 
 def _info(channel: Channel, schema: Schema | None) -> ChannelInfo:
@@ -48,134 +61,172 @@ def _info(channel: Channel, schema: Schema | None) -> ChannelInfo:
         message_encoding=channel.message_encoding,
         schema_encoding=schema.encoding if schema else "",
         metadata=dict(channel.metadata),
+        schema=schema,
     )
 
 
-_MAGIC = b"\x89MCAP0\r\n"
-_PARSED = {Opcode.CHUNK, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE}
-
-
-def _file_records(stream: BinaryIO) -> Iterator:
-    """Top-level Chunk/Schema/Channel/Message records, each read whole before it is parsed;
-    indexes are skipped unparsed. Ends quietly at the footer or at a truncated record."""
-    magic = stream.read(8)
-    if magic != _MAGIC:
-        raise InvalidMagic(magic)
-    while True:
-        head = stream.read(9)
-        if len(head) < 9:
-            return
-        opcode, length = struct.unpack("<BQ", head)
-        if opcode == Opcode.FOOTER:
-            return
-        if opcode not in _PARSED:
-            stream.seek(length, 1)
-            continue
-        body = stream.read(length)
-        if len(body) < length:
-            return
-        data = ReadDataStream(BytesIO(body))
-        if opcode == Opcode.CHUNK:
-            yield Chunk.read(data)
-        elif opcode == Opcode.MESSAGE:
-            yield Message.read(data, length)
-        elif opcode == Opcode.CHANNEL:
-            yield Channel.read(data)
-        else:
-            yield Schema.read(data)
-
-
-def _chunk_records(chunk: Chunk) -> Iterator:
-    """The records of one chunk, parsed lazily after one decompression (CRC checked)."""
-    stream, length = get_chunk_data_stream(chunk, validate_crc=True)
-    while stream.count < length:
-        opcode = stream.read1()
-        size = stream.read8()
-        if opcode == Opcode.MESSAGE:
-            yield Message.read(stream, size)
-        elif opcode == Opcode.CHANNEL:
-            yield Channel.read(stream)
-        elif opcode == Opcode.SCHEMA:
-            yield Schema.read(stream)
-        else:
-            stream.read(size)
-
-
-def iter_stream(stream: BinaryIO, channels_only: bool = False) -> Iterator:
-    """``(ChannelInfo, Message)`` for every message up to the first incomplete or corrupt
-    record, in file order (``channels_only``: each ``ChannelInfo`` as it is declared).
-
-    Chunks are decoded one record at a time, so a consumer that paces its output (the replay)
-    pays one decompression per chunk, not a pause to parse the whole chunk.
-    """
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, ChannelInfo] = {}
-    try:
-        for record in _file_records(stream):
-            inner = _chunk_records(record) if isinstance(record, Chunk) else (record,)
-            for r in inner:
-                if isinstance(r, Schema):
-                    schemas[r.id] = r
-                elif isinstance(r, Channel):
-                    channels[r.id] = _info(r, schemas.get(r.schema_id))
-                    if channels_only:
-                        yield channels[r.id]
-                elif not channels_only and isinstance(r, Message) and r.channel_id in channels:
-                    yield channels[r.channel_id], r
-    except InvalidMagic:
-        raise
-    except Exception:  # a corrupt chunk (bad CRC, undecodable compression): the end of the data
-        return
-
-
-class Bag:
-    """A recorded MCAP bag, finished (indexed) or not."""
+class McapFile:
+    """One ``.mcap`` file. ``summary`` is None when the file has no footer (it did not finish)
+    or no summary section; ``incomplete`` is then why, once the file has been scanned."""
 
     def __init__(self, path: str):
         self.path = path
-        with open(path, "rb") as f:
-            reader = SeekingReader(f)  # raises InvalidMagic for a non-MCAP file
-            try:
-                summary = reader.get_summary()
-            except (McapError, struct.error, OSError, ValueError):
-                summary = None
-            self.header = reader.get_header()
-        self.finished = summary is not None and bool(summary.chunk_indexes or summary.channels)
-        if self.finished:
+        self.size = check_mcap_file(path)
+        self.finished, self.summary = self._read_summary()
+        self.incomplete = ""
+        self.end_of_data = self.size  # where the last complete record ends
+        self.scan_counts: dict[int, int] = {}  # messages per channel seen by a linear read
+        if self.summary is not None:
             self.channels = {
-                cid: _info(ch, summary.schemas.get(ch.schema_id))
-                for cid, ch in summary.channels.items()
+                cid: _info(ch, self.summary.schemas.get(ch.schema_id))
+                for cid, ch in self.summary.channels.items()
             }
-        else:
-            self.channels = self._declared_channels()
+        else:  # every channel declared before the end of the data: one linear pass
+            self.channels = {}
+            for _ in self._linear(set()):
+                pass
 
-    def _declared_channels(self) -> dict[int, ChannelInfo]:
-        # Every channel declared before the first incomplete record (a linear scan).
+    def _read_summary(self):
         with open(self.path, "rb") as f:
-            return {info.id: info for info in iter_stream(f, channels_only=True)}
+            f.seek(max(self.size - 8, 0))
+            if self.size < 2 * len(MAGIC) or f.read(len(MAGIC)) != MAGIC:
+                return False, None
+            f.seek(0)
+            try:
+                summary = SeekingReader(f, record_size_limit=self.size).get_summary()
+            except _DAMAGED as exc:
+                raise BagError(f"{self.path}: damaged footer or summary: {exc}") from None
+        return True, summary
+
+    def _records(self) -> Iterator:
+        """Records in file order (chunks broken up) up to the end of the data; a read that runs
+        out of file mid-record ends them and sets ``incomplete``; other damage is a BagError."""
+        with open(self.path, "rb") as f:
+            records = StreamReader(f, validate_crcs=True, record_size_limit=self.size).records
+            while True:
+                start = f.tell()
+                try:
+                    yield next(records)
+                except StopIteration:
+                    return
+                except _TRUNCATED as exc:
+                    if not isinstance(exc, RecordLengthLimitExceeded) and f.tell() < self.size:
+                        raise BagError(f"{self.path}: damaged record near byte {start}") from None
+                    self.end_of_data = start
+                    self.incomplete = (
+                        f"{self.path} has no summary (the recording did not finish): "
+                        f"read up to byte {start} of {self.size}, the rest is a cut record"
+                    )
+                    return
+                except _DAMAGED as exc:
+                    raise BagError(f"{self.path}: damaged near byte {start}: {exc}") from None
+
+    def _linear(self, wanted: set[str] | None) -> Iterator[tuple[ChannelInfo, Message]]:
+        """``(ChannelInfo, Message)`` of the wanted topics in file order; counts every message
+        per channel in ``scan_counts``."""
+        schemas: dict[int, Schema] = {}
+        counts = self.scan_counts = {}
+        for record in self._records():
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                self.channels.setdefault(record.id, _info(record, schemas.get(record.schema_id)))
+            elif isinstance(record, Message):
+                info = self.channels.get(record.channel_id)
+                if info is None:
+                    raise BagError(
+                        f"{self.path}: a message on channel {record.channel_id} undeclared"
+                    )
+                counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+                if wanted is None or info.topic in wanted:
+                    yield info, record
+
+    def messages(self, wanted: set[str] | None, file_order: bool) -> Iterator[BagMessage]:
+        if self.summary is None or not self.summary.chunk_indexes:
+            source = self._linear(wanted)
+        else:
+            source = self._indexed(wanted, file_order)
+        for info, msg in source:
+            yield BagMessage(info, msg.log_time, msg.publish_time, msg.data, msg.sequence)
+
+    def _indexed(self, wanted, file_order: bool) -> Iterator[tuple[ChannelInfo, Message]]:
+        with open(self.path, "rb") as f:
+            reader = SeekingReader(f, validate_crcs=True, record_size_limit=self.size)
+            topics = None if wanted is None else sorted(wanted)
+            try:
+                for _, ch, msg in reader.iter_messages(topics, log_time_order=not file_order):
+                    yield self.channels[ch.id], msg
+            except _DAMAGED as exc:
+                raise BagError(f"{self.path}: damaged chunk: {exc}") from None
+
+
+class Bag:
+    """A recorded bag: a rosbag2 folder or one ``.mcap`` file, finished or not.
+
+    ``channels`` maps each topic to its first declaration. ``finished`` is True when every file
+    has its summary and a folder its ``metadata.yaml``; otherwise ``incomplete`` says, in one
+    line, what is missing. Raises :class:`BagError` for a path that is not a readable bag.
+    """
+
+    def __init__(self, path: str):
+        self.path = path
+        self.folder = path if os.path.isdir(path) else None
+        self.metadata = bag_metadata.load(path) if self.folder else None
+        if self.folder:
+            listed = (self.metadata or {}).get("relative_file_paths")
+            paths = folder_files(path, listed)
+        else:
+            paths = [path]
+        self.files = [McapFile(p) for p in paths]
+        self.header = self._header(paths[0])
+        self.channels: dict[str, ChannelInfo] = {}
+        for f in self.files:
+            for info in sorted(f.channels.values(), key=lambda c: c.id):
+                self.channels.setdefault(info.topic, info)
+        notes = [f.incomplete or f"{f.path} has no summary" for f in self.files if not f.finished]
+        if self.folder and self.metadata is None:
+            notes.insert(0, f"{path} has no {METADATA_FILE}")
+        self.finished = not notes
+        self.incomplete = "; ".join(notes)
+
+    @staticmethod
+    def _header(path: str) -> Header | None:
+        with open(path, "rb") as f:
+            try:
+                return SeekingReader(f).get_header()
+            except _TRUNCATED:
+                return None
+
+    def note(self) -> str:
+        """One line for a bag that did not finish ('' for one that did)."""
+        if self.finished:
+            return ""
+        repair = f"'aeroelastic-ros bag reindex {self.path}' repairs it"
+        return f"{self.path} is incomplete: {self.incomplete}; {repair}"
 
     @property
     def topics(self) -> list[str]:
-        return sorted({c.topic for c in self.channels.values()})
+        return sorted(self.channels)
+
+    def message_counts(self) -> dict[str, int] | None:
+        """Messages per topic: from the summaries' statistics, or counted in the linear scan of
+        a file without one; None if an indexed file has no statistics."""
+        counts: dict[str, int] = {}
+        for f in self.files:
+            stats = f.summary.statistics if f.summary else None
+            if f.summary is not None and stats is None:
+                return None
+            per_channel = stats.channel_message_counts if stats else f.scan_counts
+            for cid, n in per_channel.items():
+                topic = f.channels[cid].topic
+                counts[topic] = counts.get(topic, 0) + n
+        return counts
 
     def messages(
         self, topics: Iterable[str] | None = None, file_order: bool = False
     ) -> Iterator[BagMessage]:
-        """Messages in log-time order (finished bag) or file order (unfinished bag, or asked).
-
-        A recorder writes in receive order, so file order is log-time order but for clock steps.
-        """
+        """Messages file by file: in log-time order where a file is indexed, else (or asked) in
+        file order, which is the recorder's receive order."""
         wanted = None if topics is None else set(topics)
-        with open(self.path, "rb") as f:
-            if self.finished and not file_order:
-                source = (
-                    (self.channels[ch.id], msg)
-                    for _, ch, msg in SeekingReader(f, validate_crcs=True).iter_messages(
-                        topics=None if wanted is None else sorted(wanted), log_time_order=True
-                    )
-                )
-            else:
-                source = iter_stream(f)
-            for info, msg in source:
-                if wanted is None or info.topic in wanted:
-                    yield BagMessage(info, msg.log_time, msg.publish_time, msg.data)
+        for f in self.files:
+            yield from f.messages(wanted, file_order)

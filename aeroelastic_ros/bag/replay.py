@@ -4,23 +4,31 @@
 or ``python -m aeroelastic_ros.bag.replay BAG``. Message ``i`` goes out at
 ``start + (log_time_i - log_time_0) / rate`` on the wall clock; with ``--clock``, ``/clock``
 carries the bag's log time at 100 Hz (``--clock-hz``; each ``--loop`` pass starts it over).
-Messages go out in file order (the recorder's receive order); chunks are decoded lazily, one
-record at a time.
+BAG is a rosbag2 folder or an ``.mcap`` file (the old layout); a bag that did not finish plays up
+to its last complete chunk, after one line saying so. Messages go out in file order (the
+recorder's receive order); a reader thread decodes ahead, so decoding a chunk never holds up the
+pacing.
 """
 
 import argparse
 import math
 import os
+import queue
 import signal
 import sys
 import threading
 import time
 
 from aeroelastic_ros.bag import definitions
+from aeroelastic_ros.bag.layout import BagError
 from aeroelastic_ros.bag.qos import replay_qos
 from aeroelastic_ros.bag.reader import Bag
 
 ACK_TIMEOUT_S = 5.0
+READ_AHEAD = 20000  # messages decoded ahead of the player
+# The reader thread gives up the GIL at least this often, so the player wakes on time even while
+# a chunk is being decoded (the interpreter's default is 5 ms).
+SWITCH_INTERVAL_S = 0.0002
 
 
 class ReplayError(ValueError):
@@ -52,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="aeroelastic-ros replay",
         description="Republish a recorded MCAP bag with its QoS and timing.",
     )
-    p.add_argument("bag", help="the .mcap file")
+    p.add_argument("bag", help="a rosbag2 bag folder or an .mcap file")
     p.add_argument("--rate", type=_positive, default=1.0, help="playback speed factor (1.0)")
     p.add_argument("--clock", action="store_true", help="publish /clock from the bag's log time")
     p.add_argument("--clock-hz", type=_positive, default=100.0, help="/clock rate in Hz (100)")
@@ -69,6 +77,41 @@ def build_parser() -> argparse.ArgumentParser:
         "--delay", type=_non_negative, default=0.0, metavar="S", help="sleep S s before playing"
     )
     return p
+
+
+def read_ahead(messages, stop: threading.Event, depth: int = READ_AHEAD):
+    """``messages`` pulled by a daemon thread into a bounded queue; its exception re-raised here."""
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    end = object()
+
+    def pull():
+        try:
+            for m in messages:
+                while not stop.is_set():
+                    try:
+                        q.put(m, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put(end)
+        except BaseException as exc:  # handed to the consuming thread, raised there
+            q.put(exc)
+
+    threading.Thread(target=pull, name="replay-reader", daemon=True).start()
+    while True:
+        try:
+            item = q.get(timeout=0.1)
+        except queue.Empty:
+            if stop.is_set():
+                return
+            continue
+        if item is end:
+            return
+        if isinstance(item, BaseException):
+            raise item
+        yield item
 
 
 class Player:
@@ -140,7 +183,7 @@ class Player:
         rate = self.args.rate
         first_log = None
         start_ns = 0
-        for m in self.bag.messages(list(self.publishers), file_order=True):
+        for m in read_ahead(self.bag.messages(list(self.publishers), file_order=True), self.stop):
             if first_log is None:
                 first_log = m.log_time
                 start_ns = time.monotonic_ns()
@@ -173,14 +216,8 @@ class Player:
 def _open(args) -> Bag:
     try:
         bag = Bag(args.bag)
-    except FileNotFoundError:
-        raise ReplayError(f"no such bag: {args.bag}") from None
-    except IsADirectoryError:
-        raise ReplayError(f"{args.bag} is a folder, not an .mcap file") from None
-    except OSError as exc:
-        raise ReplayError(f"cannot read {args.bag}: {exc.strerror or exc}") from None
-    except Exception as exc:  # mcap raises several kinds for a non-MCAP file
-        raise ReplayError(f"{args.bag} is not a readable MCAP file: {exc}") from None
+    except BagError as exc:
+        raise ReplayError(str(exc)) from None
     if args.topics:
         missing = sorted(set(args.topics) - set(bag.topics))
         if missing:
@@ -216,6 +253,9 @@ def main(argv=None) -> int:
     except ReplayError as exc:
         print(f"replay: {exc}", file=sys.stderr, flush=True)
         return 2
+    if bag.note():
+        print(f"replay: {bag.note()}", file=sys.stderr, flush=True)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -245,7 +285,11 @@ def main(argv=None) -> int:
             player.stop.wait(args.delay)
         log.info(f"replaying {args.bag}: {' '.join(sorted(player.publishers))}")
         while not player.stop.is_set():
-            finished = player.play_once()
+            try:
+                finished = player.play_once()
+            except BagError as exc:  # damaged beyond a cut tail: found only while reading
+                log.error(str(exc))
+                return 1
             if not finished or not args.loop:
                 break
         player.wait_acked(ACK_TIMEOUT_S)

@@ -1,16 +1,21 @@
 """Chunked, compressed MCAP bag writer laid out as ``ros2 bag record -s mcap`` writes it.
 
-Profile ``ros2``; one ``ros2msg`` schema per type (``pkg/msg/Type``, full definition text);
-channels ``cdr`` with ``offered_qos_profiles`` and ``topic_type_hash`` metadata. An I/O error
-(full disk) is kept in :attr:`BagWriter.error` and every later call becomes a no-op.
+A bag folder ``NAME/`` holding ``NAME_0.mcap`` and, once closed, ``metadata.yaml`` (see
+:mod:`~aeroelastic_ros.bag.layout`); a path ending in ``.mcap`` writes that one file instead (the
+old layout, no ``metadata.yaml``). Profile ``ros2``; one ``ros2msg`` schema per type
+(``pkg/msg/Type``, full definition text); channels ``cdr`` with ``offered_qos_profiles`` and
+``topic_type_hash`` metadata. An I/O error (full disk) is kept in :attr:`BagWriter.error` and
+every later call becomes a no-op.
 """
 
 import os
 
+from mcap.reader import SeekingReader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from aeroelastic_ros import __version__
-from aeroelastic_ros.bag import definitions
+from aeroelastic_ros.bag import definitions, layout
+from aeroelastic_ros.bag import metadata as bag_metadata
 from aeroelastic_ros.bag.qos import profiles_to_yaml
 
 COMPRESSIONS = {
@@ -22,34 +27,63 @@ DEFAULT_CHUNK_SIZE = 768 * 1024  # the mcap C++ writer's default, which rosbag2 
 LIBRARY = f"aeroelastic_ros/{__version__} recorder"
 
 
-class BagWriter:
-    """One MCAP file. ``write`` returns False once the file can no longer be written."""
+def open_mcap(path: str, chunk_size: int, compression: str, library: str = ""):
+    """A new MCAP file (never an existing one) with its header written: ``(stream, Writer)``."""
+    stream = open(path, "xb")  # never overwrite a bag; OSError goes to the caller
+    try:
+        writer = Writer(
+            stream,
+            chunk_size=chunk_size,
+            compression=COMPRESSIONS[compression],
+            index_types=IndexType.ALL,
+        )
+        writer.start(profile="ros2", library=library or LIBRARY)
+        writer.flush()
+    except BaseException:
+        stream.close()
+        os.unlink(path)
+        raise
+    return stream, writer
 
-    def __init__(self, path: str, chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str = "zstd"):
+
+def write_metadata(folder: str, files: list[str]) -> str:
+    """``folder/metadata.yaml`` from the summaries of the (finished) ``files``."""
+    summaries = []
+    for path in files:
+        with open(path, "rb") as f:
+            summaries.append((path, SeekingReader(f).get_summary()))
+    return bag_metadata.write(folder, bag_metadata.build(summaries))
+
+
+class BagWriter:
+    """One bag: a folder (``bag`` = the folder, ``path`` = its ``.mcap``) or, for a ``bag``
+    ending in ``.mcap``, that file alone. ``write`` returns False once it can no longer write.
+
+    The folder must not exist (FileExistsError, as rosbag2 refuses it); its parent must.
+    """
+
+    def __init__(self, bag: str, chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str = "zstd"):
         if compression not in COMPRESSIONS:
             raise ValueError(
                 f"compression must be one of {sorted(COMPRESSIONS)}, not {compression!r}"
             )
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be positive, not {chunk_size}")
-        self.path = path
+        self.bag = bag
+        self.folder = None if layout.is_file_layout(bag) else bag
+        self.path = layout.storage_file(bag) if self.folder else bag
         self.error: str | None = None
         self.messages = 0
         self.payload_bytes = 0
         self._schemas: dict[str, int] = {}
         self._sequence: dict[int, int] = {}
-        self._stream = open(path, "xb")  # never overwrite a bag; OSError goes to the caller
+        if self.folder:
+            os.mkdir(self.folder)
         try:
-            self._writer = Writer(
-                self._stream,
-                chunk_size=chunk_size,
-                compression=COMPRESSIONS[compression],
-                index_types=IndexType.ALL,
-            )
-            self._writer.start(profile="ros2", library=LIBRARY)
-            self._writer.flush()
+            self._stream, self._writer = open_mcap(self.path, chunk_size, compression)
         except BaseException:
-            self._stream.close()
+            if self.folder:
+                os.rmdir(self.folder)
             raise
         self._closed = False
 
@@ -119,7 +153,8 @@ class BagWriter:
         return True
 
     def close(self) -> bool:
-        """Write the summary section and close the file. True if the file is complete."""
+        """Write the summary section, close the file, then write a folder's ``metadata.yaml``.
+        True if the bag is complete."""
         if self._closed:
             return self.error is None
         finished = False
@@ -135,6 +170,12 @@ class BagWriter:
             self._stream.close()
         except OSError as exc:
             if finished:
+                self._fail(exc)
+                finished = False
+        if finished and self.folder:
+            try:
+                write_metadata(self.folder, [self.path])
+            except OSError as exc:
                 self._fail(exc)
                 finished = False
         return finished

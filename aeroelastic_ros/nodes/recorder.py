@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from aeroelastic_ros.bag import definitions
+from aeroelastic_ros.bag import definitions, layout
 from aeroelastic_ros.bag.qos import subscription_qos
 from aeroelastic_ros.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 from aeroelastic_ros.nodes import runner
@@ -53,17 +53,19 @@ class ConfigError(ValueError):
 
 
 def default_output(now: datetime.datetime | None = None) -> str:
-    """``bags/<UTC timestamp>.mcap``."""
+    """``bags/<UTC timestamp>``: a bag folder, as ``ros2 bag record`` names one."""
     now = now or datetime.datetime.now(datetime.UTC)
-    return os.path.join("bags", now.strftime("%Y%m%dT%H%M%SZ") + ".mcap")
+    return os.path.join("bags", now.strftime("%Y%m%dT%H%M%SZ"))
 
 
 def resolve_output(output: str) -> str:
-    """The bag file for the ``output`` parameter ('' or a folder: a timestamped file in it)."""
+    """The bag for the ``output`` parameter: '' -> ``bags/<UTC timestamp>``; a folder that exists
+    and holds no bag (or a path ending in '/'): a timestamped bag folder in it; a path ending in
+    ``.mcap``: that one file (the old layout); anything else: the bag folder itself."""
     if not output:
         return default_output()
     output = os.path.expanduser(output)
-    if output.endswith(os.sep) or os.path.isdir(output):
+    if output.endswith(os.sep) or (os.path.isdir(output) and not layout.is_bag_folder(output)):
         return os.path.join(output, os.path.basename(default_output()))
     return output
 
@@ -90,7 +92,8 @@ class Recorder(Node):
                 "output",
                 "",
                 ParameterType.PARAMETER_STRING,
-                "bag file path ('' = bags/<UTC timestamp>.mcap; a folder: a file in it)",
+                "bag folder ('' = bags/<UTC timestamp>; an existing folder: a bag in it;"
+                " a path ending in .mcap: one bare file, the old layout)",
             )
             chunk_size = self._declare(
                 "chunk_size",
