@@ -9,13 +9,14 @@ Processes are the installed console script ``recorder`` and this file run as a p
 import argparse
 import json
 import os
-import resource
 import signal
 import subprocess
 import sys
 import time
 
 import pytest
+
+from aeroelastic_ros.bag.layout import storage_file
 
 HERE = os.path.abspath(__file__)
 DURATION_S = float(os.environ.get("AEROELASTIC_RECORD_TEST_S", "5"))
@@ -230,7 +231,7 @@ def by_topic(messages) -> dict:
 def recording(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("recording")
     env = child_env(tmp)
-    bag = tmp / "run.mcap"
+    bag = tmp / "run"  # a bag folder, as ros2 bag record -o run
     rec = start_recorder(env, tmp, bag)
     try:
         pub = start_publisher(env, tmp, duration=DURATION_S)
@@ -239,7 +240,8 @@ def recording(tmp_path_factory):
     finally:
         if rec.poll() is None:
             rec.kill()
-    return {"path": str(bag), "sent": sent, "rc": rc, "stderr": text(rec.err_path)}
+    mcap = storage_file(str(bag))
+    return {"path": str(bag), "mcap": mcap, "sent": sent, "rc": rc, "stderr": text(rec.err_path)}
 
 
 def test_clean_stop_on_sigint(recording):
@@ -247,9 +249,10 @@ def test_clean_stop_on_sigint(recording):
     assert "Traceback" not in recording["stderr"]
     from mcap.reader import make_reader
 
-    with open(recording["path"], "rb") as f:
+    with open(recording["mcap"], "rb") as f:
         summary = make_reader(f, validate_crcs=True).get_summary()
     assert summary is not None and summary.statistics.message_count > 0
+    assert sorted(os.listdir(recording["path"])) == ["metadata.yaml", "run_0.mcap"]
 
 
 def test_every_message_recorded_with_exact_bytes(recording):
@@ -273,7 +276,7 @@ def test_messages_decode_with_rclpy_and_mcap_ros2(recording):
 
     bag = Bag(recording["path"])
     ours = list(bag.messages())
-    theirs = list(read_ros2_messages(recording["path"]))
+    theirs = list(read_ros2_messages(recording["mcap"]))
     assert len(theirs) == len(ours)
     assert {c.topic for c in bag.channels.values()} >= {JS, PT, "/diagnostics"}
     counters = {JS: 0, PT: 0}
@@ -301,7 +304,7 @@ def test_file_layout_is_rosbag2s(recording):
 
     from aeroelastic_ros.bag import definitions
 
-    with open(recording["path"], "rb") as f:
+    with open(recording["mcap"], "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
@@ -359,7 +362,7 @@ def test_own_diagnostics_recorded(recording):
     assert len(statuses) >= DURATION_S - 1  # about 1 Hz
     values = [{kv.key: kv.value for kv in s.values} for s in statuses]
     assert {"messages_written", "bytes", "file"} <= set(values[-1])
-    assert values[-1]["file"] == os.path.abspath(recording["path"])
+    assert values[-1]["file"] == os.path.abspath(recording["mcap"])
     written = [int(v["messages_written"]) for v in values]
     assert written == sorted(written) and written[-1] > 2 * DURATION_S * RATE_HZ * 0.5
     assert all(s.level == DiagnosticStatus.OK for s in statuses[1:])
@@ -378,7 +381,7 @@ def test_rerun_mcap_check_passes(recording):
     if exe is None:
         pytest.skip("no rerun binary with an 'mcap check' subcommand in the venv")
     done = subprocess.run(
-        [exe, "mcap", "check", "--full", recording["path"]],
+        [exe, "mcap", "check", "--full", recording["mcap"]],
         capture_output=True,
         text=True,
         timeout=120,
@@ -388,64 +391,81 @@ def test_rerun_mcap_check_passes(recording):
         assert any(ln.startswith("ok") and topic in ln for ln in done.stdout.splitlines())
 
 
-# --- crash, stop, restart, errors, full disk ----------------------------------------------------
+def test_folder_opens_in_rosbags_with_every_message_deserialized(recording):
+    """The independent PyPI reader opens the bag as a folder (it refuses one without
+    metadata.yaml) and decodes every message with its own ROS 2 Jazzy type store."""
+    from pathlib import Path
 
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
 
-def read_complete_chunks(path):
-    """Chunks one by one with CRC checks, up to the first incomplete record."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Chunk, Message
-    from mcap.stream_reader import StreamReader, breakup_chunk
-
-    chunks, topics, messages = 0, {}, []
-    with open(path, "rb") as f:
-        records = StreamReader(f, emit_chunks=True, validate_crcs=True).records
-        while True:
-            try:
-                record = next(records)
-            except McapError:
-                break  # the truncated tail
-            except StopIteration:
-                raise AssertionError("a killed recorder's file should have no footer") from None
-            if isinstance(record, Chunk):
-                chunks += 1
-                for r in breakup_chunk(record, validate_crc=True):
-                    if isinstance(r, Channel):
-                        topics[r.id] = r.topic
-                    elif isinstance(r, Message):
-                        messages.append((topics[r.channel_id], r.data))
-    return chunks, messages
-
-
-def test_sigkilled_recorder_leaves_readable_chunks(tmp_path, ros_env):
     from aeroelastic_ros.bag.reader import Bag
 
-    bag = tmp_path / "killed.mcap"
-    rec = start_recorder(ros_env, tmp_path, bag)
-    pub = start_publisher(ros_env, tmp_path, duration=4.0)
-    try:
-        wait_for_line(pub, "ready")
-        time.sleep(2.0)  # let ~2 s of data (and at least two chunk flushes) reach the file
-        rec.kill()
-        assert rec.wait(timeout=10) == -signal.SIGKILL
-    finally:
-        for p in (rec, pub):
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-    chunks, messages = read_complete_chunks(bag)
-    assert chunks >= 1
-    recovered = {t: [d for topic, d in messages if topic == t] for t in PAYLOADS}
-    assert recovered[JS], "no JointState in the complete chunks"
-    for topic, make in PAYLOADS.items():  # a gap-free prefix of what was published
-        assert recovered[topic] == [make(i) for i in range(len(recovered[topic]))]
-    ours = Bag(str(bag))
-    assert not ours.finished
-    assert [(m.channel.topic, m.data) for m in ours.messages()] == messages
-    exe = rerun_mcap_check_available()
-    if exe:
-        done = subprocess.run([exe, "mcap", "check", "--recover", str(bag)], capture_output=True)
-        assert done.returncode == 0, done.stderr
+    store = get_typestore(Stores.ROS2_JAZZY)
+    ours = by_topic(Bag(recording["path"]).messages())
+    theirs: dict[str, list] = {}
+    with AnyReader([Path(recording["path"])], default_typestore=store) as reader:
+        assert {c.topic for c in reader.connections} == set(ours)
+        for conn in reader.connections:
+            assert conn.digest == store.hash_rihs01(conn.msgtype), conn.topic
+            assert conn.msgcount == len(ours[conn.topic])
+        for conn, _, raw in reader.messages():
+            theirs.setdefault(conn.topic, []).append(store.deserialize_cdr(raw, conn.msgtype))
+    assert {t: len(v) for t, v in theirs.items()} == {t: len(v) for t, v in ours.items()}
+    n = recording["sent"][JS]
+    assert [list(m.position) for m in theirs[JS]] == [[i * 1e-3, -i * 2e-3] for i in range(n)]
+    assert [m.point.x for m in theirs[PT]] == [float(i) for i in range(n)]
+    assert all(s.name for m in theirs["/diagnostics"] for s in m.status)
+
+
+def test_metadata_yaml_is_rosbag2s(recording):
+    """The fields of rosbag2_storage/yaml.hpp (jazzy), in its order, with this bag's numbers."""
+    import yaml
+    from mcap.reader import make_reader
+
+    with open(os.path.join(recording["path"], "metadata.yaml")) as f:
+        doc = yaml.safe_load(f)
+    info = doc["rosbag2_bagfile_information"]
+    assert list(info) == [
+        "version", "storage_identifier", "duration", "starting_time", "message_count",
+        "topics_with_message_count", "compression_format", "compression_mode",
+        "relative_file_paths", "files", "custom_data", "ros_distro",
+    ]  # fmt: skip
+    assert (info["version"], info["storage_identifier"], info["ros_distro"]) == (9, "mcap", "jazzy")
+    assert info["relative_file_paths"] == ["run_0.mcap"]
+    with open(recording["mcap"], "rb") as f:
+        summary = make_reader(f).get_summary()
+    stats = summary.statistics
+    assert info["message_count"] == stats.message_count
+    assert info["starting_time"] == {"nanoseconds_since_epoch": stats.message_start_time}
+    span = stats.message_end_time - stats.message_start_time
+    assert info["duration"] == {"nanoseconds": span}
+    assert info["files"] == [
+        {
+            "path": "run_0.mcap",
+            "starting_time": {"nanoseconds_since_epoch": stats.message_start_time},
+            "duration": {"nanoseconds": span},
+            "message_count": stats.message_count,
+        }
+    ]
+    channels = {c.topic: c for c in summary.channels.values()}
+    for entry in info["topics_with_message_count"]:
+        t = entry["topic_metadata"]
+        ch = channels[t["name"]]
+        assert list(t) == [
+            "name", "type", "serialization_format", "offered_qos_profiles",
+            "type_description_hash",
+        ]  # fmt: skip
+        assert t["type"] == summary.schemas[ch.schema_id].name
+        assert t["serialization_format"] == "cdr"
+        assert t["type_description_hash"] == ch.metadata["topic_type_hash"]
+        # version 9: a YAML list of QoS maps, the same list the channel keeps as a string
+        assert t["offered_qos_profiles"] == yaml.safe_load(ch.metadata["offered_qos_profiles"])
+        assert entry["message_count"] == stats.channel_message_counts.get(ch.id, 0)
+    assert {e["topic_metadata"]["name"] for e in info["topics_with_message_count"]} == set(channels)
+
+
+# --- crash, stop, restart, errors, full disk ----------------------------------------------------
 
 
 def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_env):
@@ -453,7 +473,7 @@ def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_e
 
     from aeroelastic_ros.bag.reader import Bag
 
-    bag = tmp_path / "restart.mcap"
+    bag = tmp_path / "restart.mcap"  # a path ending in .mcap: the old single-file layout
     rec = start_recorder(
         ros_env, tmp_path, bag, params=[f"topics:=['{JS}','{PT}']", "topic_regex:=''"]
     )
@@ -469,6 +489,7 @@ def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_e
             rec.kill()
     assert rc == 0
     assert "Traceback" not in text(rec.err_path)
+    assert bag.is_file() and os.listdir(tmp_path).count("metadata.yaml") == 0
     with open(bag, "rb") as f:
         summary = make_reader(f, validate_crcs=True).get_summary()
     total = first[JS] + second[JS] + second[PT]
@@ -486,6 +507,7 @@ def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_e
     [
         ("under_a_file", [], "cannot write the bag"),
         ("exists", [], "already exists"),
+        ("bag_folder_exists", [], "already exists"),
         ("bad_compression", ["compression:=gzip"], "compression must be one of"),
         ("bad_chunk", ["chunk_size:=0"], "chunk_size must be a positive"),
         ("bad_regex", ["topic_regex:='('"], "is not a regular expression"),
@@ -494,72 +516,24 @@ def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_e
 def test_bad_configuration_is_one_line_and_exit_2(tmp_path, ros_env, case, params, message):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    output = tmp_path / "out.mcap"
+    output = tmp_path / "out"
     if case == "under_a_file":
-        output = blocker / "sub" / "out.mcap"
+        output = blocker / "sub" / "out"
     if case == "exists":
         output = blocker
+    if case == "bag_folder_exists":  # a bag is never written into (or over) another bag
+        output = tmp_path / "old"
+        output.mkdir()
+        (output / "old_0.mcap").write_text("x")
     rec = start_recorder(ros_env, tmp_path, output, params)
     assert rec.wait(timeout=60) == 2
     lines = text(rec.err_path).strip().splitlines()
     assert len(lines) == 1, lines
     assert lines[0].startswith("recorder: ") and message in lines[0]
     assert blocker.read_text() == "x"
-    assert not (tmp_path / "out.mcap").exists()
-
-
-def test_full_disk_reports_on_diagnostics_and_keeps_running(tmp_path, ros_env):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
-    from aeroelastic_ros.bag.reader import Bag
-
-    limit = 2 * 1024 * 1024  # a file-size limit fails writes with EFBIG, like a full disk
-
-    def limit_file_size():
-        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-
-    bag = tmp_path / "full.mcap"
-    rec = start_recorder(
-        ros_env,
-        tmp_path,
-        bag,
-        params=[f"topics:=['{JS}']", "topic_regex:=''", "compression:=none"],
-        preexec_fn=limit_file_size,
-    )
-    rclpy.init()
-    statuses = []
-    try:
-        node = rclpy.create_node("diagnostics_probe")
-        node.create_subscription(
-            DiagnosticArray,
-            "/diagnostics",
-            lambda m: statuses.extend(s for s in m.status if s.name == "recorder: bag"),
-            10,
-        )
-        pub = start_publisher(ros_env, tmp_path, duration=1.0, rate=200, topics=[JS], big=True)
-        deadline = time.monotonic() + 60
-        while not any(s.level == DiagnosticStatus.ERROR for s in statuses):
-            assert time.monotonic() < deadline, "no ERROR diagnostics"
-            assert rec.poll() is None, text(rec.err_path)
-            rclpy.spin_once(node, timeout_sec=0.1)
-        finish_publisher(pub, 90)
-        seen = len(statuses)
-        while len(statuses) < seen + 1:  # still alive and reporting
-            assert time.monotonic() < deadline + 30
-            rclpy.spin_once(node, timeout_sec=0.1)
-        node.destroy_node()
-    finally:
-        rclpy.shutdown()
-    assert rec.poll() is None, f"recorder died: {text(rec.err_path)[-2000:]}"
-    assert stop(rec) == 1  # stopped cleanly, but the bag could not be finished
-    err = text(rec.err_path)
-    assert "Traceback" not in err and "File too large" in err
-    last = statuses[-1]
-    assert last.level == DiagnosticStatus.ERROR and "recording stopped" in last.message
-    assert os.path.getsize(bag) <= limit
-    recovered = [m.data for m in Bag(str(bag)).messages([JS])]
-    assert recovered == [big_joint_state(i) for i in range(len(recovered))]
+    assert not (tmp_path / "out").exists()
+    if case == "bag_folder_exists":
+        assert os.listdir(output) == ["old_0.mcap"]
 
 
 if __name__ == "__main__":

@@ -17,7 +17,13 @@ from mcap.stream_reader import StreamReader
 
 from aeroelastic_ros.bag.layout import CRASHED_SUFFIX, BagError
 from aeroelastic_ros.bag.reader import Bag, McapFile
-from aeroelastic_ros.bag.writer import DEFAULT_CHUNK_SIZE, LIBRARY, open_mcap, write_metadata
+from aeroelastic_ros.bag.writer import (
+    DEFAULT_CHUNK_SIZE,
+    LIBRARY,
+    discard,
+    open_mcap,
+    write_metadata,
+)
 
 
 @dataclass
@@ -81,11 +87,10 @@ def _rewrite(src: McapFile, header, dst: str) -> tuple[int, int]:
         writer.finish()
         stream.flush()
         os.fsync(stream.fileno())
-    except BaseException:
         stream.close()
-        os.unlink(dst)
+    except BaseException:
+        discard(stream, dst)
         raise
-    stream.close()
     return count, src.size - src.end_of_data
 
 

@@ -27,6 +27,15 @@ DEFAULT_CHUNK_SIZE = 768 * 1024  # the mcap C++ writer's default, which rosbag2 
 LIBRARY = f"aeroelastic_ros/{__version__} recorder"
 
 
+def discard(stream, path: str) -> None:
+    """Close and remove a file we created and could not finish (closing may fail again)."""
+    try:
+        stream.close()
+    except OSError:
+        pass
+    os.unlink(path)
+
+
 def open_mcap(path: str, chunk_size: int, compression: str, library: str = ""):
     """A new MCAP file (never an existing one) with its header written: ``(stream, Writer)``."""
     stream = open(path, "xb")  # never overwrite a bag; OSError goes to the caller
@@ -40,8 +49,7 @@ def open_mcap(path: str, chunk_size: int, compression: str, library: str = ""):
         writer.start(profile="ros2", library=library or LIBRARY)
         writer.flush()
     except BaseException:
-        stream.close()
-        os.unlink(path)
+        discard(stream, path)
         raise
     return stream, writer
 
