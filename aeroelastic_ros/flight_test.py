@@ -3,8 +3,8 @@
 Starts simulator, pulse injector, flutter monitor, recorder and rerun bridge as processes; then,
 like a flight-flutter test, steps the speed towards the computed flutter speed with a pulse at each
 step, lets the monitor judge each free decay, and finally goes just past flutter until the monitor
-flags growth or the simulator's amplitude limit stops it. Leaves ``bags/<run>.mcap`` and
-``bags/<run>.rrd`` and prints a summary table (speed, damping estimate, verdict, computed V_F).
+flags growth or the simulator's amplitude limit stops it. Leaves the bag folder ``bags/<run>/``
+and ``bags/<run>.rrd`` and prints a summary table (speed, damping estimate, verdict, computed V_F).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def _parse(argv):
     p = argparse.ArgumentParser(prog="aeroelastic-ros flight-test", description=__doc__)
     p.add_argument("config", nargs="?", default="config/default.yaml")
     p.add_argument("--run", default=None, help="run name (default: flight-<UTC time>)")
-    p.add_argument("--bags", default="bags", help="folder for the .mcap and .rrd")
+    p.add_argument("--bags", default="bags", help="folder for the bag folder and .rrd")
     p.add_argument("--fractions", default=",".join(str(f) for f in DEFAULT_FRACTIONS),
                    help="speed steps as fractions of the computed flutter speed")  # fmt: skip
     p.add_argument("--step-s", type=float, default=2.0, help="sim seconds watched per step")
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
         raise ValueError(f"{args.config}: no flutter found below V = 20, nothing to fly towards")
     run = args.run or "flight-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     os.makedirs(args.bags, exist_ok=True)
-    bag, rrd = os.path.join(args.bags, run + ".mcap"), os.path.join(args.bags, run + ".rrd")
+    bag, rrd = os.path.join(args.bags, run), os.path.join(args.bags, run + ".rrd")
     U_F = res.U_F_m_s if wing.form == "dimensional" else res.V_F
     unit = "m/s" if wing.form == "dimensional" else "(V)"
     print(f"[flight-test] {args.config}: computed flutter speed {U_F:.2f} {unit}, "
@@ -113,8 +113,10 @@ def main(argv=None) -> int:
     launch.stop()
     _summary(steps, U_F, unit, res, wing)
     for path in (bag,) + (() if args.viewer else (rrd,)):
-        ok = os.path.exists(path) and os.path.getsize(path) > 0
-        print(f"[flight-test] {'wrote' if ok else 'MISSING'} {path}", flush=True)
+        done = os.path.join(path, "metadata.yaml") if path == bag else path  # a finished bag
+        ok = os.path.exists(done) and os.path.getsize(done) > 0
+        shown = os.path.join(path, "") if path == bag else path
+        print(f"[flight-test] {'wrote' if ok else 'MISSING'} {shown}", flush=True)
         if not ok:
             return 1
     return 0

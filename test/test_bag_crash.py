@@ -4,8 +4,8 @@ The recorder runs as its real node process over DDS, fed by test_recorder.py's p
 its complete chunks hold is read by an independent linear reader (mcap's ``StreamReader`` and
 ``breakup_chunk``); then the package's reader, ``view`` and ``replay`` must read exactly that
 from the crashed folder, and after ``aeroelastic-ros bag reindex`` the indexed ``mcap`` reader
-(summary), ``rerun mcap check`` and the ``rosbags`` folder reader must read every one of those
-messages, and nothing else.
+(summary), ``rerun mcap check``, Foxglove's indexed JS reader and the ``rosbags`` folder reader
+must read every one of those messages, and nothing else.
 """
 
 import hashlib
@@ -22,6 +22,7 @@ from test_recorder import (
     PAYLOADS,
     big_joint_state,
     finish_publisher,
+    foxglove_read,
     rerun_mcap_check_available,
     start_publisher,
     start_recorder,
@@ -121,6 +122,8 @@ def repair_and_check(bag: Path, messages: list) -> None:
     assert done.returncode == 0, done.stdout + done.stderr
     for topic in expected:
         assert any(ln.startswith("ok") and topic in ln for ln in done.stdout.splitlines())
+    counts = {t: len(v) for t, v in expected.items()}
+    assert foxglove_read(mcap)["counts"] == counts  # Foxglove's indexed reader
     store = get_typestore(Stores.ROS2_JAZZY)
     theirs: dict[str, list[bytes]] = {}
     with AnyReader([bag], default_typestore=store) as r:

@@ -19,6 +19,7 @@ import pytest
 from aeroelastic_ros.bag.layout import storage_file
 
 HERE = os.path.abspath(__file__)
+JS_DIR = os.path.join(os.path.dirname(HERE), "js")  # Foxglove's readers, pinned in package.json
 DURATION_S = float(os.environ.get("AEROELASTIC_RECORD_TEST_S", "5"))
 RATE_HZ = 1000.0
 JS, PT = "/wing/joint_states", "/wing/phase"
@@ -374,6 +375,28 @@ def rerun_mcap_check_available() -> str | None:
         return None
     probe = subprocess.run([exe, "mcap", "check", "--help"], capture_output=True, timeout=60)
     return exe if probe.returncode == 0 else None
+
+
+def foxglove_read(path) -> dict:
+    """Foxglove's JS readers (@mcap/core indexed reader, @foxglove/rosmsg2-serialization) on one
+    .mcap file: messages per topic and first values (test/js; ``npm ci`` there on first use)."""
+    if not os.path.isdir(os.path.join(JS_DIR, "node_modules")):
+        cmd = ["npm", "ci", "--no-audit", "--no-fund"]
+        subprocess.run(cmd, cwd=JS_DIR, check=True, capture_output=True, timeout=600)
+    cmd = ["node", os.path.join(JS_DIR, "read_bag.mjs"), str(path)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout)
+
+
+def test_foxglove_js_readers_decode_every_message(recording):
+    from aeroelastic_ros.bag.reader import Bag
+
+    got = foxglove_read(recording["mcap"])
+    ours = by_topic(Bag(recording["path"]).messages())
+    assert got["profile"] == "ros2"
+    assert got["counts"] == {t: len(v) for t, v in ours.items()}
+    assert got["first"][JS] == [0.0, 0.0] and got["first"][PT] == {"x": 0.0, "y": 0.25, "z": 1.0}
 
 
 def test_rerun_mcap_check_passes(recording):

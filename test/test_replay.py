@@ -38,7 +38,7 @@ def replay_cmd(*args) -> list[str]:
 def round_trip(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("round_trip")
     env = child_env(tmp)
-    first, second = tmp / "a.mcap", tmp / "b.mcap"
+    first, second = tmp / "a", tmp / "b.mcap"  # a bag folder played; the old layout recorded
     only = "topic_regex:=''"
     rec = start_recorder(env, tmp, first, [f"topics:=['{JS}','{PT}']", only], name="rec_a")
     try:
@@ -126,10 +126,11 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys):
     not_mcap.write_text("hello")
     assert replay_main([str(tmp_path / "missing.mcap")]) == 2
     assert replay_main([str(not_mcap)]) == 2
-    assert replay_main([str(tmp_path)]) == 2
+    (tmp_path / "empty").mkdir()
+    assert replay_main([str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("replay: ") for line in err)
-    assert "no such bag" in err[0] and "not a readable MCAP" in err[1] and "folder" in err[2]
+    assert "no such file" in err[0] and "not an MCAP file" in err[1] and "no .mcap" in err[2]
     for bad in (["--rate", "0"], ["--rate", "nan"], ["--clock-hz", "-1"]):
         assert replay_main([str(not_mcap), *bad]) == 2
     assert replay_main(["--help"]) == 0
@@ -160,7 +161,7 @@ def test_loop_rate_topics_and_recorded_qos(tmp_path, ros_env):
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from std_msgs.msg import String
 
-    bag = tmp_path / "small.mcap"
+    bag = tmp_path / "small.mcap"  # the old layout: one bare file
     write_small_bag(bag)
     assert replay_main([str(bag), "--topics", "/nope"]) == 2
     player = spawn(

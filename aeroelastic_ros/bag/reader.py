@@ -113,9 +113,11 @@ class McapFile:
                     if not isinstance(exc, RecordLengthLimitExceeded) and f.tell() < self.size:
                         raise BagError(f"{self.path}: damaged record near byte {start}") from None
                     self.end_of_data = start
+                    cut = f"the last {self.size - start} bytes are a cut record"
                     self.incomplete = (
                         f"{self.path} has no summary (the recording did not finish): "
-                        f"read up to byte {start} of {self.size}, the rest is a cut record"
+                        f"read up to byte {start} of {self.size}"
+                        + (f"; {cut}" if start < self.size else ", a record boundary")
                     )
                     return
                 except _DAMAGED as exc:
