@@ -23,7 +23,9 @@ def parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "reindex",
         help="rewrite a crashed bag into a complete one (summary, indexes, metadata.yaml)",
-        description=__doc__.split("\n")[0],
+        description="Rewrite a bag that did not finish (recorder killed, disk full) into a "
+        "complete one, as 'ros2 bag reindex' does: each file without a summary is copied with "
+        "summary and indexes, the original kept as <file>.crashed, then metadata.yaml written.",
     )
     r.add_argument("bag", help="a bag folder or an .mcap file")
     return p
