@@ -9,7 +9,9 @@ line; anything else that fails to parse is a :class:`BagError` naming the byte, 
 """
 
 import os
+import queue
 import struct
+import threading
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
@@ -22,6 +24,7 @@ from mcap.stream_reader import StreamReader
 from aeroelastic_ros.bag import metadata as bag_metadata
 from aeroelastic_ros.bag.layout import MAGIC, METADATA_FILE, BagError, check_mcap_file, folder_files
 
+READ_AHEAD = 20000  # messages decoded ahead of a paced consumer by :func:`read_ahead`
 # What a damaged record raises inside the mcap reader (CRCValidationError is a ValueError).
 _DAMAGED = (McapError, struct.error, ValueError, zstandard.ZstdError)
 # What running out of bytes mid-record raises (RecordLengthLimitExceeded: the record is longer
@@ -232,3 +235,38 @@ class Bag:
         wanted = None if topics is None else set(topics)
         for f in self.files:
             yield from f.messages(wanted, file_order)
+
+
+def read_ahead(messages, stop: threading.Event, depth: int = READ_AHEAD):
+    """``messages`` pulled by a daemon thread into a bounded queue; its exception re-raised here."""
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    end = object()
+
+    def pull():
+        try:
+            for m in messages:
+                while not stop.is_set():
+                    try:
+                        q.put(m, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put(end)
+        except BaseException as exc:  # handed to the consuming thread, raised there
+            q.put(exc)
+
+    threading.Thread(target=pull, name="bag-read-ahead", daemon=True).start()
+    while True:
+        try:
+            item = q.get(timeout=0.1)
+        except queue.Empty:
+            if stop.is_set():
+                return
+            continue
+        if item is end:
+            return
+        if isinstance(item, BaseException):
+            raise item
+        yield item

@@ -13,7 +13,6 @@ pacing.
 import argparse
 import math
 import os
-import queue
 import signal
 import sys
 import threading
@@ -22,10 +21,9 @@ import time
 from aeroelastic_ros.bag import definitions
 from aeroelastic_ros.bag.layout import BagError
 from aeroelastic_ros.bag.qos import replay_qos
-from aeroelastic_ros.bag.reader import Bag
+from aeroelastic_ros.bag.reader import Bag, read_ahead
 
 ACK_TIMEOUT_S = 5.0
-READ_AHEAD = 20000  # messages decoded ahead of the player
 # The reader thread gives up the GIL at least this often, so the player wakes on time even while
 # a chunk is being decoded (the interpreter's default is 5 ms).
 SWITCH_INTERVAL_S = 0.0002
@@ -77,41 +75,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--delay", type=_non_negative, default=0.0, metavar="S", help="sleep S s before playing"
     )
     return p
-
-
-def read_ahead(messages, stop: threading.Event, depth: int = READ_AHEAD):
-    """``messages`` pulled by a daemon thread into a bounded queue; its exception re-raised here."""
-    q: queue.Queue = queue.Queue(maxsize=depth)
-    end = object()
-
-    def pull():
-        try:
-            for m in messages:
-                while not stop.is_set():
-                    try:
-                        q.put(m, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
-                    return
-            q.put(end)
-        except BaseException as exc:  # handed to the consuming thread, raised there
-            q.put(exc)
-
-    threading.Thread(target=pull, name="replay-reader", daemon=True).start()
-    while True:
-        try:
-            item = q.get(timeout=0.1)
-        except queue.Empty:
-            if stop.is_set():
-                return
-            continue
-        if item is end:
-            return
-        if isinstance(item, BaseException):
-            raise item
-        yield item
 
 
 class Player:
