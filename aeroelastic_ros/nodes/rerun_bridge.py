@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 
 import numpy as np
 import rerun as rr
@@ -66,6 +67,7 @@ class RerunBridge(AeroNode):
         self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=rrd, port=p["port"])
         self.where = {"save": rrd, "grpc": p["url"]}.get(self.mode, f"127.0.0.1:{p['port']}")
         self.logged: dict[str, int] = {}
+        self._last_flush, self.max_gap_s, self.max_flush_s = None, 0.0, 0.0
         self.counters = {qos.JOINT_STATES: StampCounter(), qos.PHASE: StampCounter()}
         self.joint_sub = self.create_polled_subscription(JointState, qos.JOINT_STATES,
                                                          qos.TELEMETRY_IN)  # fmt: skip
@@ -121,10 +123,15 @@ class RerunBridge(AeroNode):
 
     def flush(self) -> None:
         """Take the queued telemetry and log everything gathered."""
+        t0 = time.monotonic()
+        if self._last_flush is not None:
+            self.max_gap_s = max(self.max_gap_s, t0 - self._last_flush)
+        self._last_flush = t0
         self._take_joint()
         self._take_phase()
         for key, n in self.collector.flush(self.rec).items():
             self.logged[key] = self.logged.get(key, 0) + n
+        self.max_flush_s = max(self.max_flush_s, time.monotonic() - t0)
         while self.collector.errors:
             self.get_logger().warning(self.collector.errors.pop(0))
 
@@ -133,6 +140,8 @@ class RerunBridge(AeroNode):
         for topic, c in self.counters.items():
             values.update(c.as_dict(f"{topic.rsplit('/', 1)[-1]}_"))
         values.update({f"logged_{k}": v for k, v in sorted(self.logged.items())})
+        values.update(max_flush_gap_ms=round(1e3 * self.max_gap_s),
+                      max_flush_ms=round(1e3 * self.max_flush_s))  # fmt: skip
         lost = sum(c.missing for c in self.counters.values())
         level, msg = ("warn", f"{lost} samples lost") if lost else ("ok", "logging")
         text = f"{msg} ({self.mode}: {self.where})"

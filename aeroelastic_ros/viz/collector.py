@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 import rerun as rr
@@ -104,6 +105,7 @@ class Collector:
         self._lo = np.full(3, np.inf)
         self._hi = np.full(3, -np.inf)
         self._config: dict | None = None
+        self._diagrams: dict = {}  # the last wing structure's diagram (V-g branches)
         self._styled = False
         self.first_sim_time: float | None = None  # extent of the telemetry seen (s)
         self.last_sim_time: float | None = None
@@ -290,11 +292,20 @@ class Collector:
         derived = doc.get("derived") or {}
         V_F = derived.get("V_F")
         V_F = float(V_F) if isinstance(V_F, int | float) else None
-        try:
-            d = self._diagram_fn(doc["params"], V_F)
-        except (ValueError, ImportError) as e:
-            self.errors.append(f"flutter diagram not drawn: {e}")
-            return 0
+        params = doc["params"]
+        key = (json.dumps({k: v for k, v in params.items() if k not in ("speed", "speed_m_s")},
+                          sort_keys=True), V_F)  # fmt: skip
+        V = derived.get("V")
+        d = self._diagrams.get(key)
+        if d is not None and isinstance(V, int | float) and 0 < V <= d.V[-1] / 1.2:
+            d = replace(d, current_V=float(V))  # the branches do not depend on the speed flown
+        else:
+            try:
+                d = self._diagram_fn(params, V_F)
+            except (ValueError, ImportError) as e:
+                self.errors.append(f"flutter diagram not drawn: {e}")
+                return 0
+            self._diagrams = {key: d}  # one wing structure at a time
         vl.log_flutter_diagram(
             rec,
             d.V,
