@@ -55,21 +55,43 @@ def _first_root_above(coef, x_min: float, x_max: float) -> float:
     return float(real[0]) if real.size else float("nan")
 
 
+def first_roots_above(coefs, x_min: float, x_max: float) -> np.ndarray:
+    """:func:`_first_root_above` of each column of ``coefs`` (shape (deg + 1, k), numpy.polyfit
+    order), in closed form for degrees 1 and 2 (the bootstrap's thousands of fits), else one by
+    one; nan where a column has no real root in (x_min, x_max]."""
+    C = np.asarray(coefs, dtype=float)
+    if C.ndim == 1:
+        C = C[:, None]
+    if C.shape[0] > 3 or not (C[0] != 0).all():  # higher degree, or a degenerate leading term
+        return np.array([_first_root_above(C[:, j], x_min, x_max) for j in range(C.shape[1])])
+    if C.shape[0] == 2:
+        r = (-C[1] / C[0])[None, :].astype(complex)
+    else:
+        a, b, c = C
+        sq = np.sqrt(b.astype(complex) ** 2 - 4 * a * c)
+        q = -0.5 * (b + np.where(b >= 0, 1.0, -1.0) * sq)  # no cancellation (Numerical Recipes)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.vstack([q / a, np.where(q != 0, c / q, 0.0)])
+    real = np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r))
+    x = np.where(real & (r.real > x_min) & (r.real <= x_max), r.real, np.inf)
+    out = x.min(axis=0)
+    return np.where(np.isfinite(out), out, np.nan)
+
+
 def _fit_root(x, y, deg, x_min, x_max, n_boot, seed, weights=None):
     coef = np.polyfit(x, y, deg, w=weights)
     root = _first_root_above(coef, x_min, x_max)
     if not np.isfinite(root) or len(x) <= deg + 1 or n_boot <= 0:
         return root, root, root
     rng = np.random.default_rng(seed)
-    resid = y - np.polyval(coef, x)
+    fit = np.polyval(coef, x)
+    resid = y - fit
     scale = np.sqrt(len(x) / (len(x) - deg - 1))
-    roots = []
-    for _ in range(n_boot):
-        yb = np.polyval(coef, x) + scale * rng.choice(resid, size=len(x), replace=True)
-        r = _first_root_above(np.polyfit(x, yb, deg, w=weights), x_min, x_max)
-        if np.isfinite(r):
-            roots.append(r)
-    if len(roots) < 0.5 * n_boot:  # the fit often finds no crossing: no honest interval
+    # every replicate at once: the same draws, in the same order, as one choice() per replicate
+    Yb = fit[:, None] + scale * rng.choice(resid, size=(n_boot, len(x)), replace=True).T
+    roots = first_roots_above(np.polyfit(x, Yb, deg, w=weights), x_min, x_max)
+    roots = roots[np.isfinite(roots)]
+    if roots.size < 0.5 * n_boot:  # the fit often finds no crossing: no honest interval
         return root, float("nan"), float("nan")
     lo, hi = np.percentile(roots, [2.5, 97.5])
     return root, float(min(lo, root)), float(max(hi, root))

@@ -35,7 +35,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .flutter_margin import Prediction, damping_extrapolation, zw_margin, zw_prediction
+from .flutter_margin import (
+    Prediction,
+    damping_extrapolation,
+    first_roots_above,
+    zw_margin,
+    zw_prediction,
+)
 from .identification import matrix_pencil
 
 FREQ_MATCH = 0.1  # channel estimates of one mode must agree in frequency within this fraction
@@ -121,6 +127,19 @@ def _combine(cands: list) -> ModeEstimate:
         omega_n=mean("omega_n_rad_s"),
         channels=tuple(name for name, _, _ in keep),
     )
+
+
+def _batch_roots(x: np.ndarray, Y: np.ndarray, x_min: float, x_max: float) -> np.ndarray:
+    """The first zero above x_min of a quadratic fitted to each row of Y (``inf``: none up to
+    x_max, "flutter beyond"; nan: a row that cannot be fitted), as
+    :func:`~.flutter_margin.zw_prediction` and :func:`~.flutter_margin.damping_extrapolation`
+    (degree min(2, n − 1), in x = q ∝ V²) find them one by one."""
+    out = np.full(Y.shape[0], np.nan)
+    ok = np.isfinite(Y).all(axis=1)
+    if ok.any() and x.size >= 3:
+        r = first_roots_above(np.polyfit(x, Y[ok].T, min(2, x.size - 1)), x_min, x_max)
+        out[ok] = np.where(np.isnan(r), np.inf, r)
+    return out
 
 
 def _se(x: float) -> float:
@@ -289,35 +308,26 @@ class SweepPredictor:
         )
 
     def _draws(self, tab, fm: int) -> tuple[np.ndarray, np.ndarray]:
-        """Predictions with each identified ζ, ω perturbed by its standard error."""
+        """Predictions with each identified ζ, ω perturbed by its standard error (all draws
+        at once: the same normals, in the same order, as one draw after another)."""
         if self.n_draws == 0:
             return np.empty(0), np.empty(0)
         rng = np.random.default_rng(self.seed + 1000)
         V = tab["V"]
-        n = V.size
+        n, k = V.size, self.n_draws
+        noise = rng.standard_normal((k, 4, n))  # per draw: ζ₁, ζ₂, ω₁, ω₂
 
-        def draw(mean, se):
-            se = np.where(np.isfinite(se), se, 0.0)
-            return mean + se * rng.standard_normal(n)
+        def draw(j, mean, se):
+            return mean + np.where(np.isfinite(se), se, 0.0) * noise[:, j, :]
 
-        inf = math.inf
-        zw_out, d_out = np.full(self.n_draws, inf), np.full(self.n_draws, inf)
-        for k in range(self.n_draws):
-            z = [draw(tab[f"zeta_{i}"], tab[f"zeta_se_{i}"]) for i in (1, 2)]
-            w = [draw(tab[f"omega_{i}"], tab[f"omega_se_{i}"]) for i in (1, 2)]
-            b = [z[i] * w[i] / np.sqrt(np.maximum(1.0 - z[i] ** 2, 1e-12)) for i in range(2)]
-            try:
-                p = zw_prediction(
-                    V, b[0], w[0], b[1], w[1], V_max_factor=self.V_max_factor, n_boot=0
-                )
-                if p.ok:
-                    zw_out[k] = p.V_F
-                p = damping_extrapolation(V, z[fm], V_max_factor=self.V_max_factor, n_boot=0)
-                if p.ok:
-                    d_out[k] = p.V_F
-            except (ValueError, np.linalg.LinAlgError):
-                zw_out[k] = d_out[k] = math.nan
-        return zw_out, d_out
+        z = [draw(i, tab[f"zeta_{i + 1}"], tab[f"zeta_se_{i + 1}"]) for i in range(2)]
+        w = [draw(2 + i, tab[f"omega_{i + 1}"], tab[f"omega_se_{i + 1}"]) for i in range(2)]
+        b = [z[i] * w[i] / np.sqrt(np.maximum(1.0 - z[i] ** 2, 1e-12)) for i in range(2)]
+        q, Vmax = V**2, self.V_max_factor * V.max()
+        F = zw_margin(b[0], w[0], b[1], w[1])  # (k, n)
+        zw_out = _batch_roots(q, F / np.max(np.abs(F), axis=1, keepdims=True), q.max(), Vmax**2)
+        d_out = _batch_roots(q, z[fm], q.max(), Vmax**2)
+        return np.sqrt(zw_out), np.sqrt(d_out)
 
     @staticmethod
     def _widen(p: Prediction, draws: np.ndarray) -> Prediction:
