@@ -14,6 +14,8 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
+from ..nodes import qos
+
 # rosbag2's player default offer: rclcpp::QoS(10), reliable, volatile.
 FALLBACK_DEPTH = 10
 # Depth used when the recorded depth is unknown (DDS discovery does not carry history).
@@ -104,12 +106,7 @@ def replay_qos(metadata_yaml: str) -> QoSProfile:
     """
     profiles = parse_profiles(metadata_yaml)
     if not profiles or not _effectively_same(profiles):
-        return QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=FALLBACK_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        )
+        return qos.profile(FALLBACK_DEPTH)
     p = profiles[0]
     reliability = _policy(ReliabilityPolicy, p.get("reliability"), ReliabilityPolicy.RELIABLE)
     durability = _policy(DurabilityPolicy, p.get("durability"), DurabilityPolicy.VOLATILE)
@@ -127,11 +124,10 @@ def replay_qos(metadata_yaml: str) -> QoSProfile:
     liveliness = _policy(LivelinessPolicy, p.get("liveliness"), LivelinessPolicy.SYSTEM_DEFAULT)
     if liveliness not in (LivelinessPolicy.AUTOMATIC, LivelinessPolicy.MANUAL_BY_TOPIC):
         liveliness = LivelinessPolicy.SYSTEM_DEFAULT
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=reliability,
-        durability=durability,
+    return qos.profile(
+        depth,
+        reliability == ReliabilityPolicy.RELIABLE,
+        durability == DurabilityPolicy.TRANSIENT_LOCAL,
         deadline=_duration(p.get("deadline")),
         lifespan=_duration(p.get("lifespan")),
         liveliness=liveliness,
@@ -145,9 +141,4 @@ def subscription_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
     keep_last history: reliable only if every publisher is, transient_local likewise."""
     reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
     latched = bool(offers) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers)
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
-    )
+    return qos.profile(depth, reliable, latched)

@@ -13,7 +13,6 @@ pacing.
 import argparse
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -80,14 +79,15 @@ def build_parser() -> argparse.ArgumentParser:
 class Player:
     """Publishers for a bag's channels and the timed loop that feeds them."""
 
-    def __init__(self, node, bag: Bag, args):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    def __init__(self, node, bag: Bag, args, stop: threading.Event | None = None):
         from rosgraph_msgs.msg import Clock
+
+        from ..nodes import qos
 
         self.node = node
         self.bag = bag
         self.args = args
-        self.stop = threading.Event()
+        self.stop = stop if stop is not None else threading.Event()
         self.published = 0
         self.late_1ms = 0
         self.max_late_ns = 0
@@ -98,18 +98,12 @@ class Player:
             if info.topic in self.publishers:
                 continue
             msg_type = definitions.message_class(info.type)
-            qos = replay_qos(info.metadata.get("offered_qos_profiles", ""))
-            self.publishers[info.topic] = node.create_publisher(msg_type, info.topic, qos)
+            offer = replay_qos(info.metadata.get("offered_qos_profiles", ""))
+            self.publishers[info.topic] = node.create_publisher(msg_type, info.topic, offer)
         self.clock_pub = None
         self._clock_msg = Clock
         if args.clock:
-            clock_qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST,
-                depth=1,
-                reliability=ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.VOLATILE,
-            )
-            self.clock_pub = node.create_publisher(Clock, "/clock", clock_qos)
+            self.clock_pub = node.create_publisher(Clock, qos.CLOCK_TOPIC, qos.CLOCK)
 
     def wait_for_subscribers(self, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
@@ -221,33 +215,24 @@ def main(argv=None) -> int:
     sys.setswitchinterval(SWITCH_INTERVAL_S)
 
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
+
+    from ..nodes import runner
 
     # Fast DDS publishes asynchronously by default: a lagging sender thread then batches each
     # writer's samples and the topics' relative order on the wire is lost. Synchronous
     # publishing sends in the bag's order, at the time the player chose (override: set it).
     os.environ.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
-    try:
-        rclpy.init(args=["replay", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # rcl's RCLError for unparsable --ros-args
-        print(f"replay: bad ROS arguments: {exc}".splitlines()[0], file=sys.stderr, flush=True)
-        return 2
-    node = rclpy.create_node("replay")
-    player = Player(node, bag, args)
 
-    def request_stop(signum, frame):
-        player.stop.set()
-
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    log = node.get_logger()
-    try:
+    def play(node, executor, stop) -> int:
+        player = Player(node, bag, args, stop)
+        log = node.get_logger()
         if args.wait_subscribers > 0 and not player.wait_for_subscribers(args.wait_subscribers):
-            if not player.stop.is_set():
+            if not stop.is_set():
                 log.warning(f"not every topic has a subscriber after {args.wait_subscribers} s")
         if args.delay > 0:
-            player.stop.wait(args.delay)
+            stop.wait(args.delay)
         log.info(f"replaying {args.bag}: {' '.join(sorted(player.publishers))}")
-        while not player.stop.is_set():
+        while not stop.is_set():
             try:
                 finished = player.play_once()
             except BagError as exc:  # damaged beyond a cut tail: found only while reading
@@ -261,11 +246,9 @@ def main(argv=None) -> int:
             f"worst {player.max_late_ns / 1e6:.1f} ms"
         )
         return 0
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        node.destroy_node()
-        rclpy.try_shutdown()
+
+    return runner.run_node("replay", ["replay", *ros_args], lambda: rclpy.create_node("replay"),
+                           main_loop=play)[0]  # fmt: skip
 
 
 if __name__ == "__main__":

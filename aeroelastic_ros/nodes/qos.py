@@ -40,14 +40,16 @@ from ..topics import TELEMETRY as TELEMETRY_TOPICS  # noqa: E402
 
 
 def profile(
-    depth: int, reliable: bool = True, latched: bool = False, keep_all: bool = False
+    depth: int, reliable: bool = True, latched: bool = False, keep_all: bool = False, **policies
 ) -> QoSProfile:
-    """A profile by its four choices (the recorder and replay rebuild recorded ones with it)."""
+    """A profile by its four choices, plus any other policy by name (``deadline``, ``lifespan``,
+    ``liveliness``...: the recorder and replay rebuild recorded profiles with it)."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        **policies,
     )
 
 

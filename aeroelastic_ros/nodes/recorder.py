@@ -12,6 +12,7 @@ complete chunk; SIGINT / SIGTERM finish the bag.
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import signal
@@ -33,6 +34,8 @@ from ..core.recording import (
 from ..core.telemetry import StampCounter, read_stamp, read_string
 from . import qos, runner
 from .base import AeroNode
+
+REORDER_NS = 20_000_000  # sends this recent wait a drain for their peers on other topics
 
 
 class ConfigError(ValueError):
@@ -68,6 +71,8 @@ class Recorder(AeroNode):
         self._skipped: set[str] = set()
         self._error_logged = False
         self.received = 0
+        self._last_log = 0  # log_time never goes back
+        self._held: list = []  # the newest sends, written by the next drain
         self.finished = False
         self._config_topic = self.resolve_topic_name(qos.CONFIG)
         self.counters = {self.resolve_topic_name(t): StampCounter() for t in qos.TELEMETRY_TOPICS}
@@ -110,25 +115,40 @@ class Recorder(AeroNode):
             self._subs[topic] = (sub, channel)
             self.get_logger().info(f"recording {topic} ({type_name})")
 
-    def drain(self) -> None:
-        """Write everything the subscriptions hold."""
+    def drain(self, final: bool = False) -> None:
+        """Write what the subscriptions hold, in the order it was sent: the topics interleaved
+        as they were published, so a replay reproduces them. Two topics' samples a few µs apart
+        can arrive in the other order, one of them a drain later, so the newest
+        ``REORDER_NS`` of sends wait for the next drain (``final``: none wait). ``log_time`` is
+        the receive time, made non-decreasing in that order."""
         now = self.get_clock().now().nanoseconds if self._sim_time else None
-        write = self.writer.write
+        got = self._held
         for topic, (sub, channel) in list(self._subs.items()):
-            got = self.take_with_info(sub)
-            if not got:
+            taken = self.take_with_info(sub)
+            if not taken:
                 continue
-            self.received += len(got)
+            self.received += len(taken)
             count = self.counters.get(topic)
-            for data, info in got:
-                if count is not None:
+            if count is not None:
+                for data, _ in taken:
                     count.add(read_stamp(data))
-                log = now if now is not None else info["received_timestamp"]
-                if not write(channel, data, log, info["source_timestamp"]):
-                    self._report_failure()
-                    break
             if topic == self._config_topic:
-                self._on_config(got[-1][0])
+                self._on_config(taken[-1][0])
+            got += [(info["source_timestamp"], info["received_timestamp"], channel, data)
+                    for data, info in taken]  # fmt: skip
+        if not got:
+            return
+        got.sort(key=lambda g: g[0])
+        cut = len(got) if final else bisect.bisect_left(got, got[-1][0] - REORDER_NS,
+                                                         key=lambda g: g[0])  # fmt: skip
+        self._held = got[cut:]
+        write, last = self.writer.write, self._last_log
+        for sent, received, channel, data in got[:cut]:
+            last = max(last, now if now is not None else received)
+            if not write(channel, data, last, sent):
+                self._report_failure()
+                break
+        self._last_log = last
 
     def _on_config(self, data: bytes) -> None:
         try:
@@ -174,6 +194,7 @@ class Recorder(AeroNode):
             if self.received == before:
                 break
             time.sleep(0.05)
+        self.drain(final=True)
         finished = self.finished = self.writer.close()
         w = self.writer
         if finished:

@@ -149,12 +149,14 @@ def spin(executor, stop: threading.Event, period_s: float = 0.1) -> None:
 
 
 def run_node(prog, argv, make_node, *, refused=(ValueError,), describe=None, executor=None,
-             on_start=None, on_stop=None, exit_code=None):  # fmt: skip
+             on_start=None, on_stop=None, exit_code=None, main_loop=None):  # fmt: skip
     """The ``main()`` of a node: :func:`init`, ``make_node()``, an executor (``executor()``,
-    default a SingleThreadedExecutor), :func:`spin` until SIGINT/SIGTERM, then ``on_stop(node)``,
-    the executor's and the node's shutdown. A ``refused`` exception is one line on stderr
-    (``describe(e)``, default its first line) and exit 2; after a clean stop the exit code is
-    ``exit_code(node)`` (default 0). Returns (exit code, node or None)."""
+    default a SingleThreadedExecutor), :func:`spin` until SIGINT/SIGTERM (or
+    ``main_loop(node, executor, stop)`` for a program that ends by itself, such as replay: its
+    return value is the exit code), then ``on_stop(node)``, the executor's and the node's
+    shutdown. A ``refused`` exception is one line on stderr (``describe(e)``, default its first
+    line) and exit 2; after a clean stop the exit code is ``exit_code(node)`` (default 0).
+    Returns (exit code, node or None)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -168,7 +170,11 @@ def run_node(prog, argv, make_node, *, refused=(ValueError,), describe=None, exe
             ex.add_node(node)
             if on_start:
                 on_start(node)
-            spin(ex, stop)
+            if main_loop is not None:
+                rc = main_loop(node, ex, stop)
+            else:
+                spin(ex, stop)
+                rc = None
         except refused as e:
             text = describe(e) if describe else str(e).splitlines()[0]
             print(f"{prog}: error: {text}", file=sys.stderr)
@@ -181,4 +187,6 @@ def run_node(prog, argv, make_node, *, refused=(ValueError,), describe=None, exe
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
+    if rc is not None:
+        return rc, node
     return (exit_code(node) if exit_code else 0), node
