@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import sys
 
-__all__ = ["instrument_health", "least_damped", "summary"]
+__all__ = ["instrument_health", "least_damped", "summary", "summary_document"]
 
 CONSUMERS = (  # (status task, the streams it counts)
     ("flutter_monitor: phase space", ("phase",)),
@@ -59,6 +59,24 @@ def instrument_health(director) -> dict:
             "lost": sum(_int(v, f"{s}_lost") or 0 for s in streams),
         }
     return out
+
+
+def summary_document(steps, U_F, unit, res, wing, health=None) -> dict:
+    """The summary as data (what ``--summary-json`` writes): the table, the prediction, the
+    computed flutter point and the instrument's health."""
+    rows = []
+    for st in steps:
+        z_e, w_e = least_damped(wing, st.fraction * res.V_F)
+        z_m, w_m = st.mode()
+        rows.append({"fraction": st.fraction, "speed": st.U_inf, "zeta_monitor": z_m,
+                     "zeta_eigen": z_e, "omega_monitor": w_m, "omega_eigen": w_e,
+                     "verdict": st.verdict, "stopped": st.stopped,
+                     "predicted": st.predicted()})  # fmt: skip
+    below = [r["predicted"] for r in rows if r["fraction"] < 1.0 and r["predicted"]]
+    return {
+        "unit": unit, "computed_flutter_speed": U_F, "k_F": res.k_F, "steps": rows,
+        "prediction": below[-1] if below else None, "health": health,
+    }  # fmt: skip
 
 
 def _fmt(x, spec="+.4f"):

@@ -13,6 +13,7 @@ stops every node, closes the bag, prints the summary so far and exits 130, 143 o
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import sys
@@ -20,7 +21,7 @@ import threading
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
-from .flight_report import instrument_health, summary
+from .flight_report import instrument_health, summary, summary_document
 
 DEFAULT_FRACTIONS = (0.6, 0.75, 0.85, 0.92, 0.97, 1.03)
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
@@ -69,6 +70,8 @@ def _parse(argv):
     p.add_argument("--tau-p", type=float, default=5.0, help="blast τ_p at each step")
     p.add_argument("--viewer", action="store_true", help="open rerun live (spawn a viewer)")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
+    p.add_argument("--summary-json", default=None, metavar="FILE",
+                   help="also write the summary as JSON (default bags/<run>.json)")  # fmt: skip
     return p.parse_args(argv)
 
 
@@ -121,7 +124,13 @@ def main(argv=None) -> int:
     bridge = ["mode:=spawn"] if args.viewer else ["mode:=save", f"rrd_path:={os.path.abspath(rrd)}"]
     node_args = {
         "simulator": [f"rate_factor:={float(args.rate_factor)}"],
-        "pulse_injector": ["schedule_kind:=['blast']", "schedule_t_start:=[1.0e9]"],
+        # on demand only; its start well past the injector's view of sim time, which is as old
+        # as the last /clock (0.1 s of sim time apart)
+        "pulse_injector": [
+            "schedule_kind:=['blast']",
+            "schedule_t_start:=[1.0e9]",
+            "demand_lead_s:=0.3",
+        ],
         "recorder": [f"output:={os.path.abspath(bag)}"],
         "rerun_bridge": bridge,
     }
@@ -146,11 +155,15 @@ def main(argv=None) -> int:
         except RuntimeError as e:
             print(f"[flight-test] error: {e}", file=sys.stderr, flush=True)
             rc = 1
-        launch.stop(sigint_timeout=5.0)
+        launch.stop()
     finally:
         for s, h in old.items():
             signal.signal(s, h)
     summary(steps, U_F, unit, res, wing, health)
+    doc = summary_document(steps, U_F, unit, res, wing, health)
+    doc.update(run=run, rc=rc, bag=bag, rrd=None if args.viewer else rrd)
+    with open(args.summary_json or os.path.join(args.bags, run + ".json"), "w") as f:
+        json.dump(doc, f, indent=1)
     for path in (bag,) + (() if args.viewer else (rrd,)):
         done = os.path.join(path, "metadata.yaml") if path == bag else path  # a finished bag
         ok = os.path.exists(done) and os.path.getsize(done) > 0

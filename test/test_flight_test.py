@@ -1,0 +1,76 @@
+"""The main job as a tested product: ``aeroelastic-ros flight-test`` end to end, as a user runs it.
+
+A shortened ladder (four subcritical speeds, then one past flutter) on the embedded default, all
+five nodes as processes over DDS. What is asserted is what the user reads in the summary: every
+step identified, the monitor's least-damped mode next to the eigenvalue's, a flutter speed
+predicted from the subcritical steps, and an instrument that kept time and lost nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CLI = os.path.join(os.path.dirname(sys.executable), "aeroelastic-ros")
+FRACTIONS = "0.75,0.85,0.92,0.97,1.03"
+ZETA_TOL = 0.005  # the monitor's damping ratio against the eigenvalue's (issue 14)
+OMEGA_TOL = 0.02  # relative
+PREDICTION_TOL = 0.01  # relative, against the state-space flutter speed
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("flight")
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
+    cmd = [CLI, "flight-test", os.path.join(ROOT, "config", "default.yaml"), "--run", "t",
+           "--bags", str(tmp), "--fractions", FRACTIONS]  # fmt: skip
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    summary = json.loads((tmp / "t.json").read_text())
+    return r, summary, tmp
+
+
+def test_it_runs_and_leaves_its_files(flight):
+    r, summary, tmp = flight
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
+    assert "Traceback" not in r.stdout + r.stderr
+    assert (tmp / "t" / "metadata.yaml").is_file() and (tmp / "t.rrd").stat().st_size > 0
+    assert "[launcher] all stopped cleanly" in r.stdout
+
+
+def test_every_subcritical_step_is_identified_as_the_eigenvalues_say(flight):
+    _, summary, _ = flight
+    rows = [s for s in summary["steps"] if s["fraction"] < 1.0]
+    assert [s["fraction"] for s in rows] == [0.75, 0.85, 0.92, 0.97]
+    for s in rows:
+        assert s["zeta_monitor"] is not None, s
+        assert abs(s["zeta_monitor"] - s["zeta_eigen"]) <= ZETA_TOL, s
+        assert abs(s["omega_monitor"] / s["omega_eigen"] - 1.0) <= OMEGA_TOL, s
+        assert s["verdict"] in ("stable focus", "quiet"), s
+
+
+def test_the_flutter_speed_is_predicted_from_the_subcritical_steps(flight):
+    _, summary, _ = flight
+    assert summary["prediction"] is not None, summary
+    p, lo, hi = summary["prediction"]
+    U_F = summary["computed_flutter_speed"]
+    assert abs(p / U_F - 1.0) <= PREDICTION_TOL, (p, U_F)
+    assert lo <= p <= hi
+
+
+def test_past_flutter_is_flagged(flight):
+    _, summary, _ = flight
+    last = summary["steps"][-1]
+    assert last["fraction"] == 1.03 and (last["verdict"] == "unstable focus" or last["stopped"])
+
+
+def test_the_instrument_kept_time_and_lost_nothing(flight):
+    _, summary, _ = flight
+    h = summary["health"]
+    assert int(h["simulator"]["resyncs"]) == 0, h
+    for name in ("flutter_monitor", "recorder", "rerun_bridge"):
+        assert h[name]["received"] > 5000 and h[name]["lost"] == 0, (name, h)
