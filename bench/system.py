@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -99,43 +98,12 @@ class Tree:
         return out
 
 
-def _health(text: str) -> dict:
-    h: dict = {}
-    m = re.search(r"instrument: simulator (\d+) samples, (\d+) resyncs, lateness p99 ([\d.n/a]+) "
-                  r"ms \(max ([\d.n/a]+)\), (.+)", text)  # fmt: skip
-    if m:
-        h["simulator"] = {"samples": int(m[1]), "resyncs": int(m[2]), "lateness_p99_ms": m[3],
-                          "lateness_max_ms": m[4], "realtime": m[5].strip()}  # fmt: skip
-    m = re.search(r"samples lost: (.+)", text)
-    if m:
-        for name, lost, of in re.findall(r"(\w+) (\d+) of (\d+)", m[1]):
-            h[name] = {"lost": int(lost), "of": int(of)}
-    m = re.search(r"predicted flutter speed .*?: ([\d.]+) m/s \[([\d.]+), ([\d.]+)\], "
-                  r"([+-][\d.]+) %", text)  # fmt: skip
-    h["prediction"] = [float(m[i]) for i in (1, 2, 3, 4)] if m else None
-    rows = re.findall(r"^\s+\d+\s+[\d.]+\s+([\d.]+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(.+)$",
-                      text, re.M)  # fmt: skip
-    h["steps"] = [
-        {"fraction": float(r[0]) / 100, "zeta_monitor": _num(r[1]), "zeta_eigen": _num(r[2]),
-         "omega_monitor": _num(r[3]), "omega_eigen": _num(r[4]), "verdict": r[5].strip()}
-        for r in rows
-    ]  # fmt: skip
-    return h
-
-
-def _num(x: str):
-    try:
-        return float(x)
-    except ValueError:
-        return None
-
-
 def one_run(tmp: Path, hogs: int, domain: int) -> dict:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
     hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(hogs)]
     bare = subprocess.Popen([sys.executable, "-c", BARE], env=env)
     cmd = [str(BIN / "aeroelastic-ros"), "flight-test", str(ROOT / "config" / "default.yaml"),
-           "--bags", str(tmp)]  # fmt: skip
+           "--bags", str(tmp), "--run", "run"]  # fmt: skip
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, cwd=ROOT)  # fmt: skip
@@ -157,12 +125,14 @@ def one_run(tmp: Path, hogs: int, domain: int) -> dict:
         p.send_signal(signal.SIGINT if p is bare else signal.SIGKILL)
         p.wait()
     text = "".join(lines)
+    summary_path = tmp / "run.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     flight_s = times.get("stop", t_end) - times.get("flight", t0)
     out = {
         "rc": rc, "hogs": hogs, "wall_s": round(t_end - t0, 2), "flight_s": round(flight_s, 2),
         "cpu_flight": tree.shares("flight", "stop", flight_s),
         "cpu_run": tree.shares(None, None, t_end - t0),
-        **_health(text),
+        "summary": summary,
     }  # fmt: skip
     for k in ("cpu_flight", "cpu_run"):
         bare_share = out[k].pop("bare rclpy node", 0.0)
@@ -190,13 +160,13 @@ def main(argv=None) -> int:
         for i in range(a.runs):
             r = one_run(Path(tmp) / f"run{i}", a.hogs, a.domain)
             results.append(r)
-            pred = r.get("prediction")
-            lost = {
-                k: r[k]["lost"] for k in ("flutter_monitor", "recorder", "rerun_bridge") if k in r
-            }
+            h = r["summary"].get("health") or {}
+            pred = r["summary"].get("prediction")
+            names = ("flutter_monitor", "recorder", "rerun_bridge")
+            lost = {k: (h.get(k) or {}).get("lost") for k in names}
             print(f"run {i + 1}: rc {r['rc']}, flight {r['flight_s']} s, CPU flight "
                   f"{r['cpu_flight_total']:.3f} (bare node {r['cpu_flight_bare_node']:.4f}), run "
-                  f"{r['cpu_run_total']:.3f}; sim {r.get('simulator')}; lost {lost}; "
+                  f"{r['cpu_run_total']:.3f}; sim {h.get('simulator')}; lost {lost}; "
                   f"prediction {pred}", flush=True)  # fmt: skip
             print("   flight CPU by process: " + ", ".join(
                 f"{n} {v:.3f}" for n, v in r["cpu_flight"].items()), flush=True)  # fmt: skip
