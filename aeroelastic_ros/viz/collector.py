@@ -20,12 +20,12 @@ from dataclasses import replace
 import numpy as np
 import rerun as rr
 
+from ..contracts import WingConfig, parse_config
 from . import logging as vl
 from .colors import time_colors, verdict_colors
 from .diagram import Diagram, flutter_diagram
 from .paths import LEVELS, MONITOR_STATUS, STATE_COLORS
 
-CONFIG_SCHEMA = "aeroelastic_ros/config@1"
 TOPICS = {
     "/wing/joint_states": "sensor_msgs/msg/JointState",
     "/wing/phase": "geometry_msgs/msg/PointStamped",
@@ -104,7 +104,7 @@ class Collector:
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         self._lo = np.full(3, np.inf)
         self._hi = np.full(3, -np.inf)
-        self._config: dict | None = None
+        self._config: WingConfig | None = None
         self._diagrams: dict = {}  # the last wing structure's diagram (V-g branches)
         self._styled = False
         self.first_sim_time: float | None = None  # extent of the telemetry seen (s)
@@ -205,14 +205,9 @@ class Collector:
 
     def add_config(self, msg) -> str | None:
         try:
-            doc = json.loads(msg.data)
+            self._config = parse_config(msg.data)
         except ValueError as e:
-            return f"/wing/config is not JSON: {e}"
-        if not isinstance(doc, dict) or doc.get("schema") != CONFIG_SCHEMA:
-            return f"/wing/config schema is not {CONFIG_SCHEMA}"
-        if not isinstance(doc.get("params"), dict):
-            return "/wing/config has no 'params' object"
-        self._config = doc
+            return f"/wing/config refused: {str(e).splitlines()[0]}"
         return None
 
     # ---- output --------------------------------------------------------------------------
@@ -288,11 +283,9 @@ class Collector:
             colors = time_colors(t, self._t0, span)
         return vl.log_phase_trajectory(rec, t, p, colors, self.seg_len)
 
-    def _flush_config(self, rec, doc: dict) -> int:
-        derived = doc.get("derived") or {}
-        V_F = derived.get("V_F")
-        V_F = float(V_F) if isinstance(V_F, int | float) else None
-        params = doc["params"]
+    def _flush_config(self, rec, cfg: WingConfig) -> int:
+        V_F = cfg.positive("V_F")
+        params, derived = cfg.params, cfg.derived
         key = (json.dumps({k: v for k, v in params.items() if k not in ("speed", "speed_m_s")},
                           sort_keys=True), V_F)  # fmt: skip
         V = derived.get("V")
