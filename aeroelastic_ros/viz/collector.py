@@ -207,7 +207,7 @@ class Collector:
         try:
             self._config = parse_config(msg.data)
         except ValueError as e:
-            return f"/wing/config refused: {str(e).splitlines()[0]}"
+            return f"/wing/config is not a usable config document: {str(e).splitlines()[0]}"
         return None
 
     # ---- output --------------------------------------------------------------------------
