@@ -410,9 +410,9 @@ def main(argv=None) -> int:
             if len(launch.exited_alone) == len(launch.procs):
                 break
         rc = launch.stop()
-        if got:  # stopped by a signal: the shell's code for it (130 for Ctrl-C)
-            return 128 + got[0]
-        return 1 if failed else rc
+        if failed or rc:
+            return 1
+        return 128 + got[0] if got else 0  # stopped by a signal: the shell's code (130: Ctrl-C)
     finally:
         for sig, h in handlers.items():
             signal.signal(sig, h)

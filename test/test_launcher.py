@@ -218,7 +218,8 @@ def test_main_stops_all_children_cleanly_on_a_signal(tmp_path, cfg, sig):
     p.send_signal(sig)
     rest, _ = p.communicate(timeout=30)
     lines += rest.splitlines()
-    assert p.returncode == 0, lines
+    assert p.returncode == 128 + sig, lines  # the shell's code for a stop by that signal
+    assert "[launcher] all stopped cleanly" in lines, lines
     for name in ("simulator", "pulse_injector", "rerun_bridge"):
         assert f"[{name}] bye" in lines
     assert sum("skipped" in x for x in lines) == 2  # flutter_monitor, recorder: not in bin
@@ -264,7 +265,7 @@ def test_main_with_the_real_pulse_injector(cfg, ros_env):
     p.send_signal(signal.SIGINT)
     rest, _ = p.communicate(timeout=30)
     lines += rest.splitlines()
-    assert p.returncode == 0, lines
+    assert p.returncode == 130 and "[launcher] all stopped cleanly" in lines, lines
     start = next(x for x in lines if "waiting for /clock" in x)
     assert start.startswith("[pulse_injector] [INFO]") and "period_s=2," in start, start
     assert not any("Traceback" in x for x in lines), lines

@@ -119,6 +119,8 @@ BRIDGE_CASES = [
     ("window_s", "-1.0", "below"), ("window_s", "2e6", "above"), ("window_s", "nan", "non-finite"),
     ("window_s", "abc", "wrong type"), ("phase_window_s", "-1.0", "below"),
     ("phase_window_s", "inf", "non-finite"), ("phase_window_s", "abc", "wrong type"),
+    ("series_hz", "0.5", "below"), ("series_hz", "nan", "non-finite"),
+    ("series_hz", "abc", "wrong type"),
 ]  # fmt: skip
 # Extra -p arguments so that an accepted bad value does not spawn a viewer or write elsewhere.
 BRIDGE_CONTEXT = {
@@ -312,7 +314,9 @@ def test_bad_parameter_at_start_is_refused(node, form, param, value, what, tmp_p
 
 def test_every_declared_parameter_has_start_cases():
     """The case lists cover every parameter each node declares (read from the node classes)."""
+    from aeroelastic_ros.core.bridge import NODE_SPECS as BRIDGE_SPECS
     from aeroelastic_ros.core.monitor import MONITOR_SPECS
+    from aeroelastic_ros.core.recording import NODE_SPECS as RECORDER_SPECS
     from aeroelastic_ros.model.params import SPECS
     from aeroelastic_ros.nodes.flutter_monitor import NODE_SPECS as MONITOR_NODE_SPECS
     from aeroelastic_ros.nodes.pulse_injector import SCALARS, SCHEDULE_KEYS
@@ -322,9 +326,8 @@ def test_every_declared_parameter_has_start_cases():
         "simulator": set(SPECS) | set(NODE_SPECS),
         "pulse_injector": set(SCALARS) | set(SCHEDULE_KEYS),
         "flutter_monitor": set(MONITOR_SPECS) | set(MONITOR_NODE_SPECS),
-        "recorder": {"topics", "topic_regex", "output", "chunk_size", "compression"},
-        "rerun_bridge": {"mode", "url", "rrd_path", "port", "flush_period_s", "phase_stride",
-                         "color_by", "color_span_s", "window_s", "phase_window_s"},
+        "recorder": set(RECORDER_SPECS),
+        "rerun_bridge": set(BRIDGE_SPECS),
     }  # fmt: skip
     for node, names in declared.items():
         assert {p for _, p, _, _ in cases(node)} == names, node

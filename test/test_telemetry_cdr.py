@@ -40,6 +40,7 @@ ENCODERS = {
 }  # fmt: skip
 CDR = TelemetryCDR()
 values = st.floats(allow_nan=False, allow_subnormal=True, width=64)
+ROS_CHARS = st.characters(blacklist_characters="\x00")  # a CDR string ends at its first NUL
 
 
 @settings(max_examples=300, deadline=None)
@@ -78,8 +79,8 @@ def test_padding_is_the_only_difference_from_rclpy():
     sec=st.integers(0, 2**31 - 1),
     nsec=st.integers(0, 999_999_999),
     v=st.lists(values, min_size=9, max_size=9),
-    frame=st.text(max_size=12),
-    names=st.lists(st.text(max_size=9), max_size=3),
+    frame=st.text(ROS_CHARS, max_size=12),
+    names=st.lists(st.text(ROS_CHARS, max_size=9), max_size=3),
 )
 def test_the_readers_decode_what_rclpy_serializes(sec, nsec, v, frame, names):
     """read_point_stamped / read_joint_state against rclpy's serializer, for any frame id and

@@ -17,7 +17,8 @@ NODE_SPECS: dict[str, Spec] = {
              choices=MODES, default="spawn"),
         Spec("url", "str", "gRPC address of a viewer or server (mode grpc)",
              default="rerun+http://127.0.0.1:9876/proxy"),
-        Spec("rrd_path", "str", ".rrd file to write (mode save; '' = bags/rerun-<UTC>.rrd)",
+        Spec("rrd_path", "str", ".rrd file to write (mode save; a spawn without a display "
+             "falls back to it, or to bags/rerun-<UTC>.rrd)",
              default=""),
         Spec("port", "int", "port on 127.0.0.1 (modes spawn, serve)", "-", 1, 65535,
              default=9876),

@@ -59,9 +59,6 @@ class RerunBridge(AeroNode):
             os.makedirs(os.path.dirname(os.path.abspath(rrd)), exist_ok=True)
             self.get_logger().warning(f"no display (DISPLAY and WAYLAND_DISPLAY unset): saving "
                                       f"to {rrd} instead; open it with `rerun {rrd}`")  # fmt: skip
-        elif self.mode == "save" and not rrd:
-            rrd = default_rrd()
-            os.makedirs(os.path.dirname(os.path.abspath(rrd)), exist_ok=True)
         self.rec = rr.RecordingStream("aeroelastic_ros")
         bp = make_blueprint(window_s=p["window_s"], phase_window_s=p["phase_window_s"])
         self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=rrd, port=p["port"])

@@ -123,15 +123,10 @@ def declare_specs(
         out[name] = v
     for name, v in out.items():
         d = descriptor(specs[name], read_only=name not in dynamic)
-        if isinstance(v, list) and not v:  # an empty list has no type of its own
-            from rclpy.parameter import Parameter
-
-            ptype = {"str_array": Parameter.Type.STRING_ARRAY}.get(
-                specs[name].kind, Parameter.Type.DOUBLE_ARRAY
-            )
-            node.declare_parameter(name, ptype, d, ignore_override=True)
-        else:
-            node.declare_parameter(name, v, d, ignore_override=True)
+        if isinstance(v, list) and not v:
+            # rclpy reads an empty list as a byte array: typed by our check, not by rclpy's
+            d.dynamic_typing = True
+        node.declare_parameter(name, v, d, ignore_override=True)
     return out
 
 
