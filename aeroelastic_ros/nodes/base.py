@@ -131,22 +131,10 @@ class AeroNode(Node):
         )
 
     @staticmethod
-    def take(sub, limit: int = 1 << 20) -> list[bytes]:
-        """Every message queued on a polled subscription, oldest first, as CDR bytes."""
-        out: list[bytes] = []
-        with sub.handle:
-            take = sub.handle.take_message
-            while len(out) < limit:
-                got = take(sub.msg_type, True)
-                if got is None:
-                    break
-                out.append(got[0])
-        return out
-
-    @staticmethod
-    def take_with_info(sub, limit: int = 1 << 20) -> list[tuple[bytes, dict]]:
-        """As :meth:`take`, with each message's info (``source_timestamp``,
-        ``received_timestamp`` in ns, sequence numbers)."""
+    def take(sub, limit: int = 1 << 20, info: bool = False) -> list:
+        """Every message queued on a polled subscription, oldest first, as CDR bytes (with
+        ``info``: (bytes, info) pairs, info holding ``source_timestamp`` and
+        ``received_timestamp`` in ns and the sequence numbers)."""
         out: list = []
         with sub.handle:
             take = sub.handle.take_message
@@ -154,7 +142,7 @@ class AeroNode(Node):
                 got = take(sub.msg_type, True)
                 if got is None:
                     break
-                out.append(got)
+                out.append(got if info else got[0])
         return out
 
 

@@ -124,7 +124,7 @@ class Recorder(AeroNode):
         now = self.get_clock().now().nanoseconds if self._sim_time else None
         got = self._held
         for topic, (sub, channel) in list(self._subs.items()):
-            taken = self.take_with_info(sub)
+            taken = self.take(sub, info=True)
             if not taken:
                 continue
             self.received += len(taken)
