@@ -1,6 +1,7 @@
 """The README's numbers of the main job, from the results of ``bench.system`` (not by hand).
 
-Rewrites the blocks between ``<!-- BEGIN <name> -->`` and ``<!-- END <name> -->`` in README.md:
+Rewrites the blocks between ``<!-- BEGIN <name> ...-->`` and ``<!-- END <name> -->`` wherever
+they are in README.md and docs/realtime.md:
 
 * ``flight-test``: the summary table of the last quiet run, as ``scripts/main`` prints it;
 * ``flight-runs``: every run's predicted flutter speed, the worst step errors, pacing and losses,
@@ -18,7 +19,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-README = ROOT / "README.md"
+DOCS = (ROOT / "README.md", ROOT / "docs" / "realtime.md")
 
 
 def _f(x, spec):
@@ -99,11 +100,19 @@ def system_table(quiet: list) -> str:
     return "\n".join(rows) + f"\n\n(mean of {len(quiet)} runs)"
 
 
-def replace_block(text: str, name: str, body: str) -> str:
-    pat = re.compile(rf"(<!-- BEGIN {name} [^>]*-->\n).*?(\n<!-- END {name} -->)", re.S)
-    if not pat.search(text):
-        raise SystemExit(f"README.md has no block {name!r}")
-    return pat.sub(lambda m: m.group(1) + body + m.group(2), text)
+def replace_blocks(blocks: dict[str, str]) -> None:
+    """Every block, in every file of :data:`DOCS` that has it (SystemExit if none has one)."""
+    found = set()
+    for path in DOCS:
+        text = path.read_text()
+        for name, body in blocks.items():
+            pat = re.compile(rf"(<!-- BEGIN {name} [^>]*-->\n).*?(\n<!-- END {name} -->)", re.S)
+            if pat.search(text):
+                found.add(name)
+                text = pat.sub(lambda m, b=body: m.group(1) + b + m.group(2), text)
+        path.write_text(text)
+    if set(blocks) - found:
+        raise SystemExit(f"no block {sorted(set(blocks) - found)} in {[str(p) for p in DOCS]}")
 
 
 def main(argv=None) -> int:
@@ -113,11 +122,11 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     quiet = json.loads(Path(a.quiet).read_text())["runs"]
     hogs = json.loads(Path(a.hogs).read_text())["runs"] if Path(a.hogs).exists() else []
-    text = README.read_text()
-    text = replace_block(text, "flight-test", flight_table(quiet[-1]))
-    text = replace_block(text, "flight-runs", runs_table(quiet, hogs))
-    text = replace_block(text, "system", system_table(quiet))
-    README.write_text(text)
+    replace_blocks({
+        "flight-test": flight_table(quiet[-1]),
+        "flight-runs": runs_table(quiet, hogs),
+        "system": system_table(quiet),
+    })  # fmt: skip
     return 0
 
 
