@@ -199,8 +199,10 @@ def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
                   f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
             if st.stopped or st.level >= 2:
                 break
-        for st in steps:  # the identifications come from the monitor's worker, in order
-            st.sweep = director.step_result(st.U_inf, timeout=15.0) or {}
+        for st in steps:  # the identifications come from the monitor's worker, in order; a
+            # decay cut short by the amplitude limit is never identified: not waited for long
+            wait = 2.0 if st.stopped else 15.0
+            st.sweep = director.step_result(st.U_inf, timeout=wait) or {}
     except BaseException:
         director.close()
         raise
