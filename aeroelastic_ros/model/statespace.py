@@ -136,7 +136,9 @@ class StateSpace:
 
     def outputs(self, x, u) -> np.ndarray:
         """All outputs for state(s) x (n,) or (N, n) and input(s) u (2,) or (N, 2)."""
-        y = x @ self.C.T + u @ self.D.T + self.y0
+        y = x @ self.C.T  # in place from here: no fresh (N, n_out) temporaries to page in
+        y += u @ self.D.T
+        y += self.y0
         if self.wing.nonlinear:
             y = y + self.cubic_force(x) @ self.D_nl.T
         return y

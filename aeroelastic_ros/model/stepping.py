@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import expm
 
 from .loads import Load, LoadSet, Piece
 from .statespace import OUTPUTS, StateSpace
@@ -30,6 +29,8 @@ class Discrete:
     """The exact discretisation of (A, B) over one step h."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, h: float, B_nl: np.ndarray | None = None):
+        from scipy.linalg import expm  # here, not at import: the flutter commands never step
+
         n, m0 = B.shape
         Bf = B if B_nl is None else np.hstack([B, B_nl])
         m = Bf.shape[1]
@@ -48,6 +49,8 @@ class Discrete:
     def harmonic(self, om: float) -> tuple[np.ndarray, np.ndarray]:
         """Hc, Hs for a harmonic input of frequency Ω (per τ)."""
         if om not in self._harm:
+            from scipy.linalg import expm
+
             n, m = self.B.shape
             M = np.zeros((n + 2 * m, n + 2 * m))
             M[:n, :n], M[:n, n : n + m] = self.A, self.B
@@ -271,28 +274,52 @@ def simulate_stepwise(model: StateSpace, loads, n: int, h: float, x0=None) -> Hi
 
 
 def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
+    """The linear history in the real modal basis of A. Memory is laid out so that nothing of
+    size (n, ·) is allocated but the results: x and u share one buffer (so that the outputs are
+    one product [x u] [C D]ᵀ), and the modal coordinates live in the outputs' buffer until the
+    outputs overwrite them (fresh pages cost more than the arithmetic here)."""
     from scipy.signal import lfilter
 
     d = _discrete(model, h)
     tau = np.arange(n) * h
-    F = np.zeros((n - 1, model.n))
-    Uu = np.zeros((n, 2))
+    T, lam_r, lam_c = _real_modal_basis(lam, Vec)
+    Tinv_t = np.linalg.inv(T).T
+    ns = model.n
+    xu = np.zeros((n, ns + 2))
+    X, Uu = xu[:, :ns], xu[:, ns:]
+    Y = np.empty((n, model.C.shape[0]))
+    w = Y[:, :ns]  # real modal coordinates of x0 and of each step's forcing
+    w[:] = 0.0
+    if x0 is not None:
+        w[0] = np.asarray(x0, float) @ Tinv_t
     for ld in loads:
-        _add_forcing(F, Uu, ld, d, model, tau, h)
-    Vinv = np.linalg.inv(Vec)
-    e = np.empty((n, model.n), complex)
-    e[0] = Vinv @ (np.zeros(model.n) if x0 is None else np.asarray(x0, float))
-    e[1:] = F @ Vinv.T
-    mu = np.exp(lam * h)
-    Z = np.empty_like(e)
-    for j in range(model.n):
-        Z[:, j] = lfilter([1.0], [1.0, -mu[j]], e[:, j])
-    X = np.ascontiguousarray((Z @ Vec.T).real)
-    return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
+        _add_forcing(w[1:], Uu, ld, d, model, tau, h, Tinv_t)
+    nr, nc = lam_r.size, lam_c.size
+    for j, mu in enumerate(np.exp(lam_r * h)):  # a real mode: a real first-order filter
+        w[:, j] = lfilter([1.0], [1.0, -mu], w[:, j])
+    for j, mu in enumerate(np.exp(lam_c * h)):  # a pair: z = (c − i d)/2, c = 2 Re z, d = −2 Im z
+        c, dd = nr + j, nr + nc + j
+        z = lfilter([1.0], [1.0, -mu], w[:, c] - 1j * w[:, dd])
+        w[:, c], w[:, dd] = z.real, -z.imag
+    np.matmul(w, T.T, out=X)
+    np.matmul(xu, np.hstack([model.C, model.D]).T, out=Y)  # w is spent: Y may overwrite it
+    Y += model.y0
+    return History(tau=tau, x=X, u=Uu, y=Y, model=model)
 
 
-def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
-    """Add one load's zero-state response over each step to F and its u(τ_k⁺) to Uu."""
+def _real_modal_basis(lam, Vec):
+    """The real modal basis T = [v_r..., Re v_c..., Im v_c...] (one v_c per conjugate pair, the
+    one with Im λ > 0) and the eigenvalues λ_r, λ_c: with x = Σ z_j v_j, x = T w for
+    w = [z_r, 2 Re z_c, −2 Im z_c], so the recurrence runs in real arithmetic but for one
+    complex filter per pair (half the work of filtering every complex mode)."""
+    real, pairs = lam.imag == 0, lam.imag > 0  # LAPACK returns real eigenvalues exactly real
+    T = np.hstack([Vec[:, real].real, Vec[:, pairs].real, Vec[:, pairs].imag])
+    return np.ascontiguousarray(T), lam[real].real, lam[pairs]
+
+
+def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h, P=None) -> None:
+    """Add one load's zero-state response over each step to F (times P, if given: modal
+    coordinates, only on the steps the load acts in) and its u(τ_k⁺) to Uu."""
     n = tau.size
     Uu += ld.value(tau + 1e-12 * np.maximum(1.0, np.abs(tau)))
     ta, tb = tau[:-1], tau[1:]
@@ -308,7 +335,7 @@ def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
         for om, cc, cs in harm:
             Hc, Hs = d.harmonic(om)
             f += cc @ Hc.T + cs @ Hs.T
-        F[whole] += f
+        F[whole] += f if P is None else f @ P
     one = LoadSet([ld])
     for k in np.nonzero(cut)[0]:  # steps a breakpoint falls inside: split them
         x = np.zeros(model.n)
@@ -317,4 +344,4 @@ def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
             pc = one.piece(t0, probe=0.5 * (t0 + t1))
             sub = d if abs(t1 - t0 - h) <= 1e-12 * h else _cached_disc(model, round(t1 - t0, 15))
             x = sub.apply(x, None if pc.zero else pc)
-        F[k] += x
+        F[k] += x if P is None else x @ P
