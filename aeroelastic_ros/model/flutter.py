@@ -11,10 +11,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq, linear_sum_assignment
 
-from .frequency import aero_matrix_theodorsen
+from .frequency import aero_matrix, aero_matrix_theodorsen
 from .params import Wing
+from .roots import brent
 from .statespace import StateSpace, build, structural
 
 
@@ -80,6 +80,8 @@ def statespace_branches(wing: Wing, V_grid) -> Branches:
     """Track every eigenvalue of A(V) over the grid: assignment on predicted position and mode
     shape (MAC), so no mode swapping where frequencies cross. Returns the branches that start as
     oscillatory roots with Im > 0 (the structural modes)."""
+    from scipy.optimize import linear_sum_assignment  # here: ~0.5 s to import
+
     V_grid = np.asarray(V_grid, dtype=float)
     base = build(wing)
     lam, vec = _eig(base.at_speed(V_grid[0]))
@@ -104,17 +106,20 @@ def _max_real(base: StateSpace, V: float) -> tuple[float, complex]:
     return float(lam[i].real), complex(lam[i])
 
 
-def flutter_statespace(wing: Wing, V_max: float = 20.0, n: int = 200, tol: float = 1e-10):
-    """V_F where the largest real part of eig A(V) first crosses zero, refined by bisection."""
+def flutter_statespace(
+    wing: Wing, V_max: float = 20.0, n: int = 200, tol: float = 1e-10, branches: bool = True
+):
+    """V_F where the largest real part of eig A(V) first crosses zero on the grid of n speeds up
+    to V_max, refined by Brent's method; ``branches=False`` skips the tracked V-g branches."""
     V = np.linspace(V_max / n, V_max, n)
     base = build(wing)
     g = np.array([_max_real(base, v)[0] for v in V])
-    br = statespace_branches(wing, V)
+    br = statespace_branches(wing, V) if branches else None
     up = np.nonzero((g[:-1] < 0) & (g[1:] >= 0))[0]
     if not up.size:
         return FlutterResult("statespace", math.inf, math.nan, math.nan, wing, br, "none")
     j = up[0]
-    VF = brentq(lambda v: _max_real(base, v)[0], V[j], V[j + 1], xtol=tol, rtol=1e-14)
+    VF = brent(lambda v: _max_real(base, v)[0], V[j], V[j + 1], xtol=tol, rtol=1e-14)
     lam = _max_real(base, VF)[1]
     kind = "divergence" if abs(lam.imag) < 1e-8 else "flutter"
     return FlutterResult("statespace", VF, abs(lam.imag), abs(lam.imag) * VF, wing, br, kind)
@@ -126,7 +131,9 @@ def _pk_roots(wing: Wing, red, V: float, k: float) -> np.ndarray:
     Q = aero_matrix_theodorsen(wing, max(k, 1e-9))
     Minv = np.linalg.inv(Ms)
     Ke, De = Ks - Q.real, Ds - Q.imag / max(k, 1e-9)
-    Acomp = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ Ke, -Minv @ De]])
+    Acomp = np.zeros((4, 4))
+    Acomp[0, 2] = Acomp[1, 3] = 1.0
+    Acomp[2:4, 0:2], Acomp[2:4, 2:4] = -Minv @ Ke, -Minv @ De
     return np.linalg.eigvals(Acomp)
 
 
@@ -163,7 +170,8 @@ def pk_branches(wing: Wing, V_grid) -> Branches:
 
 
 def flutter_pk(wing: Wing, V_max: float = 20.0, n: int = 200, tol: float = 1e-10):
-    """p-k flutter point: a tracked mode's Re p crosses zero, refined by bisection."""
+    """p-k flutter point: a tracked mode's Re p crosses zero, refined by Brent's method; a
+    crossing at k = 0 (the mode has turned into a real root) is divergence."""
     V = np.linspace(V_max / n, V_max, n)
     br = pk_branches(wing, V)
     red = build(wing).aero.red
@@ -178,13 +186,13 @@ def flutter_pk(wing: Wing, V_max: float = 20.0, n: int = 200, tol: float = 1e-10
             def f(v, kg=k_guess):
                 return _pk_mode(wing, red, v, kg).real
 
-            VF = brentq(f, V[j], V[j + 1], xtol=tol, rtol=1e-14)
+            VF = brent(f, V[j], V[j + 1], xtol=tol, rtol=1e-14)
             if best is None or VF < best[0]:
                 best = (VF, abs(_pk_mode(wing, red, VF, k_guess).imag))
     if best is None:
         return FlutterResult("pk", math.inf, math.nan, math.nan, wing, br, "none")
     VF, kF = best
-    return FlutterResult("pk", VF, kF, kF * VF, wing, br)
+    return FlutterResult("pk", VF, kF, kF * VF, wing, br, "divergence" if kF < 1e-8 else "flutter")
 
 
 def k_method(wing: Wing, k_grid=None):
@@ -213,7 +221,7 @@ def k_method(wing: Wing, k_grid=None):
                 z = np.sort_complex(Z(k))[i]
                 return z.imag / z.real
 
-            kF = brentq(f, k_grid[j + 1], k_grid[j], xtol=1e-13)
+            kF = brent(f, k_grid[j + 1], k_grid[j], xtol=1e-13)
             z = np.sort_complex(Z(kF))[i]
             VF = 1.0 / math.sqrt(z.real)
             if best is None or VF < best[0]:
@@ -229,7 +237,7 @@ def divergence_speed(wing: Wing) -> float:
     """Static divergence: det(S/V² − Q(0)) = 0, V_D = 1/√μ for the real positive eigenvalues μ of
     S⁻¹ Q(0) (C(0) = 1); inf when there is none."""
     S = np.diag([wing.omega_bar**2, 1.0])
-    Q0 = aero_matrix_theodorsen(wing, 1e-12).real
+    Q0 = aero_matrix(wing, 0.0, 1.0).real
     mu = np.linalg.eigvals(np.linalg.solve(S, Q0))
     pos = [m.real for m in mu if abs(m.imag) < 1e-12 and m.real > 0]
     return 1.0 / math.sqrt(max(pos)) if pos else math.inf

@@ -22,18 +22,23 @@ from .strip import strip_coefficients
 
 
 @lru_cache(maxsize=64)
-def _strips(wing: Wing):
+def _terms(wing: Wing) -> tuple[np.ndarray, ...]:
+    """Q(s) = Q_k + s Q_d + s² Q_m + 𝒞 (Q_0 + s Q_1): the strip sums, once per wing."""
     red = reduction(wing)
-    return red, strip_coefficients(wing, red.eta)
+    sc = strip_coefficients(wing, red.eta)
+    cl, cm = -wing.C, (0.5 + wing.a) * wing.C
+
+    def rows(lift, mom):
+        return np.stack([red.pL @ lift, red.pM @ mom])
+
+    return (rows(sc.Lk, sc.Mk), rows(sc.Ld, sc.Md), rows(sc.Lm, sc.Mm),
+            rows(cl * sc.w0, cm * sc.w0), rows(cl * sc.w1, cm * sc.w1))  # fmt: skip
 
 
 def aero_matrix(wing: Wing, s: complex, C_k: complex) -> np.ndarray:
     """Q(s) (2×2 complex) for a given value C_k of Theodorsen's function."""
-    red, sc = _strips(wing)
-    w = sc.w0 + s * sc.w1
-    lift = sc.Lk + s * sc.Ld + s * s * sc.Lm - wing.C * C_k * w
-    mom = sc.Mk + s * sc.Md + s * s * sc.Mm + (0.5 + wing.a) * wing.C * C_k * w
-    return np.stack([red.pL @ lift, red.pM @ mom])
+    Qk, Qd, Qm, Q0, Q1 = _terms(wing)
+    return Qk + s * (Qd + s * Qm) + C_k * (Q0 + s * Q1)
 
 
 def aero_matrix_theodorsen(wing: Wing, k: float, exact: bool = True) -> np.ndarray:

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import hankel2
 
 JONES_PSI = np.array([0.165, 0.335])
 JONES_EPS = np.array([0.0455, 0.3])
@@ -37,6 +36,8 @@ def kussner(tau):
 
 def theodorsen(k):
     """Theodorsen's exact C(k) for reduced frequency k > 0 (ω b / U)."""
+    from scipy.special import hankel2  # here: scipy.special costs ~0.4 s to import
+
     k = np.asarray(k, dtype=float)
     h1, h0 = hankel2(1, k), hankel2(0, k)
     return h1 / (h1 + 1j * h0)

@@ -10,9 +10,10 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
-BETA1 = brentq(lambda b: 1.0 + np.cos(b) * np.cosh(b), 1.5, 2.5, xtol=1e-15)
+from .roots import brent
+
+BETA1 = brent(lambda b: 1.0 + np.cos(b) * np.cosh(b), 1.5, 2.5, xtol=1e-15)
 _SIGMA = (np.cosh(BETA1) + np.cos(BETA1)) / (np.sinh(BETA1) + np.sin(BETA1))
 
 
