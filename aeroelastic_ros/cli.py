@@ -1,6 +1,8 @@
 """``aeroelastic-ros``: where is flutter, what does a blast do, and the ROS tools around them.
 
     aeroelastic-ros flutter CONFIG [--method statespace|pk|k] [--json] [--csv FILE] [--set K=V]
+    aeroelastic-ros flutter CONFIG --grid NAME=LO:HI:N [--grid NAME2=LO:HI:N] [--method pk]
+                                 [--csv FILE|-] [--rrd FILE] [--json]   a flutter map
     aeroelastic-ros simulate CONFIG --pulse blast|sonic_boom|gust_1cos|gust_sharp|gust_traveling
                                   [--amplitude A] [--tau-p T] [--tau0 T] [--r R] [--tau-w W]
                                   --tau-end T [--h H] --csv FILE [--set K=V]
@@ -19,6 +21,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 
 SIM_COLUMNS = ("tau", "xi", "alpha", "xi_dot", "alpha_dot", "N", "l_a", "m_a")
@@ -38,10 +41,15 @@ def _wing(args):
 
 
 def cmd_flutter(args) -> int:
+    if args.grid:
+        return cmd_map(args)
+    if args.rrd:
+        raise ValueError("--rrd draws a flutter map: give --grid NAME=LO:HI:N")
     from .model.flutter import divergence_speed, flutter
 
     wing = _wing(args)
-    res = flutter(wing, args.method)
+    kw = {"branches": bool(args.csv)} if args.method == "statespace" else {}
+    res = flutter(wing, args.method, **kw)
     d = res.as_dict()
     d["V_D"] = divergence_speed(wing)
     if args.csv:
@@ -58,6 +66,70 @@ def cmd_flutter(args) -> int:
         )
     print(f"  divergence V_D = {d['V_D']:.6g}")
     return 0
+
+
+def cmd_map(args) -> int:
+    """The flutter map over the --grid axes: CSV (stdout by default), JSON, a rerun view."""
+    import time
+
+    from .model.flutter_map import Axis, flutter_map
+
+    if args.method == "k":
+        raise ValueError("--grid: a map is solved by --method statespace or pk, not k")
+    if args.rrd and not args.rrd.endswith(".rrd"):
+        raise ValueError(f"--rrd {args.rrd!r}: expected a .rrd file name")
+    axes = [Axis.parse(g) for g in args.grid]
+    wing = _wing(args)
+    t0 = time.perf_counter()
+    fm = flutter_map(wing, axes, args.method)
+    dt = time.perf_counter() - t0
+    rows = fm.rows()
+    if args.rrd:
+        from .viz.flutter_map import write_rrd  # rerun only when a view is asked for
+
+        write_rrd(fm, args.rrd, f"{os.path.basename(args.config)} by {fm.method}")
+    if args.json:
+        out = {"method": fm.method, "axes": [a.name for a in axes], "continued": fm.continued,
+               "full": fm.full, "seconds": dt, "switches": fm.switches(),
+               "points": rows}  # fmt: skip
+        print(json.dumps(_clean(out), indent=1))
+    if args.csv or not (args.json or args.rrd):
+        _write_rows(rows, args.csv or "-")
+    if args.csv and args.csv != "-" and not args.json:
+        sw = "".join(f"; {_switch_text(s, axes[0].name)}" for s in fm.switches())
+        print(
+            f"flutter map by {fm.method}: {len(rows)} points in {dt:.3f} s "
+            f"({1e3 * dt / len(rows):.2f} ms/point), {fm.continued} continued, "
+            f"{fm.full} full solves{sw}"
+        )
+    return 0
+
+
+def _switch_text(s: dict, name: str) -> str:
+    (a, b), (lo, hi), at = s["kinds"], s["between"], s["at"]
+    where = f" (at {at:.5g})" if math.isfinite(at) else ""
+    return f"{a} -> {b} between {name} = {lo:g} and {hi:g}{where}"
+
+
+def _write_rows(rows: list[dict], path: str) -> None:
+    out = sys.stdout if path == "-" else open(path, "w", newline="")
+    try:
+        w = csv.writer(out)
+        w.writerow(list(rows[0]))
+        for r in rows:
+            w.writerow([f"{v:.10g}" if isinstance(v, float) else v for v in r.values()])
+    finally:
+        if out is not sys.stdout:
+            out.close()
+
+
+def _clean(x):
+    """JSON-safe: non-finite floats as null, tuples as lists, recursively."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    return _num(x)
 
 
 def _num(v):
@@ -149,6 +221,9 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--json", action="store_true", help="print the flutter point as JSON")
     f.add_argument("--csv", help="write the tracked V-g / V-omega branches")
     f.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+    f.add_argument("--grid", action="append", metavar="NAME=LO:HI:N",
+                   help="a flutter map over this parameter (give one or two)")  # fmt: skip
+    f.add_argument("--rrd", help="with --grid: write the map as a rerun recording")
     f.set_defaults(func=cmd_flutter)
 
     s = sub.add_parser("simulate", help="response history to one pulse")
