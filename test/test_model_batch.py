@@ -58,10 +58,10 @@ def test_batch_equals_complex_recurrence_and_stepper(model, name):
     assert np.all(np.abs(hist.y - y_ref).max(axis=0) <= 1e-11 * scale)
 
 
-def test_batch_arrays_are_views_of_two_buffers(model):
-    """x and u share one buffer, y is its own: nothing else of size (n, ·) is kept."""
+def test_batch_arrays_are_views_of_one_block(model):
+    """x, u and y are disjoint views of one allocation: nothing else of size (n, ·) is kept."""
     hist = simulate(model, LOADS["blast"], 30.0, 0.05)
-    assert hist.x.base is not None and hist.x.base is hist.u.base
-    assert not np.shares_memory(hist.x.base, hist.y)
+    assert hist.x.base is not None and hist.x.base is hist.u.base is hist.y.base
+    assert not np.shares_memory(hist.x, hist.y) and not np.shares_memory(hist.u, hist.y)
     assert hist.x.shape == (hist.tau.size, model.n) and hist.u.shape == (hist.tau.size, 2)
     assert np.isfinite(hist.y).all() and hist.y.shape == (hist.tau.size, model.C.shape[0])

@@ -274,22 +274,22 @@ def simulate_stepwise(model: StateSpace, loads, n: int, h: float, x0=None) -> Hi
 
 
 def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
-    """The linear history in the real modal basis of A. Memory is laid out so that nothing of
-    size (n, ·) is allocated but the results: x and u share one buffer (so that the outputs are
-    one product [x u] [C D]ᵀ), and the modal coordinates live in the outputs' buffer until the
-    outputs overwrite them (fresh pages cost more than the arithmetic here)."""
+    """The linear history in the real modal basis of A. Fresh pages cost more than the
+    arithmetic here, so nothing of size (n, ·) is allocated but the results, in one block: x and
+    u side by side (the outputs are then one product [x u] [C D]ᵀ) and the outputs, whose space
+    holds the modal coordinates until the outputs overwrite them. One block also lets glibc
+    keep it for the next call (its dynamic trim threshold is twice the largest block freed)."""
     from scipy.signal import lfilter
 
     d = _discrete(model, h)
     tau = np.arange(n) * h
     T, lam_r, lam_c = _real_modal_basis(lam, Vec)
     Tinv_t = np.linalg.inv(T).T
-    ns = model.n
-    xu = np.zeros((n, ns + 2))
+    ns, no = model.n, model.C.shape[0]
+    buf = np.zeros(n * (ns + 2 + no))  # one block: see the docstring
+    xu, Y = buf[: n * (ns + 2)].reshape(n, ns + 2), buf[n * (ns + 2) :].reshape(n, no)
     X, Uu = xu[:, :ns], xu[:, ns:]
-    Y = np.empty((n, model.C.shape[0]))
     w = Y[:, :ns]  # real modal coordinates of x0 and of each step's forcing
-    w[:] = 0.0
     if x0 is not None:
         w[0] = np.asarray(x0, float) @ Tinv_t
     for ld in loads:
