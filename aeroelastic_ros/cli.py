@@ -129,7 +129,7 @@ def _clean(x):
         return {k: _clean(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [_clean(v) for v in x]
-    return _num(x)
+    return x if isinstance(x, int) else _num(x)
 
 
 def _num(v):

@@ -99,7 +99,12 @@ class Crossing:
         self.P, self.osc = P, oscillatory
 
     def growth(self, V: float) -> float:
-        return float(growth_of(np.linalg.eigvals(self.P.at(V)), self.osc)[0])
+        """max Re λ of A(V) (of its complex roots only, if oscillatory)."""
+        r = 1.0 / V
+        lam = np.linalg.eigvals(self.P.A0 + r * (self.P.A1 + r * self.P.A2))
+        if self.osc:
+            return float(np.max(lam.real, where=np.abs(lam.imag) > REAL, initial=-np.inf))
+        return float(lam.real.max())
 
     def _refine(self, lo: float, hi: float, continued: bool) -> Root | None:
         V = brent(self.growth, lo, hi, xtol=XTOL, rtol=RTOL)

@@ -5,10 +5,12 @@ The state-space map (:mod:`flutter_map`, Jones's C) is solved first; at each poi
 the p-k root, V_pk ≈ V_ss · (V_pk / V_ss at the previous point) and k likewise. The p-k root of
 :func:`flutter._pk_mode` (the k = Im p iteration, warm-started from the last converged k) is
 bracketed from there and refined by Brent's method at flutter_pk's tolerance, and accepted if it
-is of the same kind as the state-space point and within 2 % of it (on the Goland wing the two
-differ by ~0.3 %, a different branch by far more). Otherwise, and at the first point,
-flutter_pk runs in full. So the state-space map decides which instability comes first;
-V_flutter past a divergence boundary is left to it (``inf`` here).
+is of the same kind as the state-space point and its ratio V_pk / V_ss − 1 moved by less than
+1 % from the previous point's (across a switch of kind: within 5 % of V_ss). The ratio is a few
+tenths of a percent on the Goland wing and 2-3 % on a section wing with close frequencies
+(ω̄ = 0.9); it changes slowly along a grid, a jump to another branch changes it by far more.
+Otherwise, and at the first point, flutter_pk runs in full. So the state-space map decides
+which instability comes first; V_flutter past a divergence boundary is left to it (``inf``).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from .params import Wing
 from .reduction import reduction
 from .roots import brent
 
-PK_VS_SS = 0.02  # a continued p-k root further than this from the state-space one is refused
+RATIO_STEP = 0.01  # largest change of V_pk / V_ss − 1 from the previous point
+RATIO_SWITCH = 0.05  # largest |V_pk / V_ss − 1| just after a switch of kind
 REAL_K = 1e-8  # k below which the p-k critical root is real (divergence), as flutter_pk
 
 
@@ -35,9 +38,10 @@ def _pk_point(wing: Wing, V: float, k: float, V_D: float, continued: bool) -> Po
     return Point(wing, kind, V, k, V_D, Vf, kf, continued)
 
 
-def continued_pk(wing: Wing, V_guess: float, k_guess: float, step: float, ss: Point):
+def continued_pk(wing: Wing, V_guess: float, k_guess: float, step: float, ss: Point, ratio):
     """The p-k root bracketed from (V_guess, k_guess) (relative half-width ``step``), if it
-    passes the state-space check; else None."""
+    passes the check against the state-space point ``ss`` (``ratio``: the previous point's
+    V_pk / V_ss − 1, or None across a switch); else None."""
     red = reduction(wing)
     k_warm = [k_guess]
 
@@ -52,8 +56,9 @@ def continued_pk(wing: Wing, V_guess: float, k_guess: float, step: float, ss: Po
     V = brent(re_p, *br, xtol=XTOL, rtol=1e-14)
     k = abs(_pk_mode(wing, red, V, k_warm[0]).imag)
     pt = _pk_point(wing, V, k, ss.V_D, True)
-    ok = pt.kind == ss.kind and abs(V / ss.V_F - 1.0) < PK_VS_SS and V <= V_MAX
-    return pt if ok else None
+    r = V / ss.V_F - 1.0
+    near = abs(r) < RATIO_SWITCH if ratio is None else abs(r - ratio) < RATIO_STEP
+    return pt if pt.kind == ss.kind and near and V <= V_MAX else None
 
 
 def pk_map(wing: Wing, axes) -> FlutterMap:
@@ -68,9 +73,10 @@ def pk_map(wing: Wing, axes) -> FlutterMap:
             p, q = prev
             if q.kind == s.kind:  # the ratio p-k / state space changes slowly along the grid
                 k_ratio = p.k_F / q.k_F if s.kind == "flutter" else 1.0
-                pt = continued_pk(s.wing, s.V_F * p.V_F / q.V_F, s.k_F * k_ratio, 0.005, s)
+                V_ratio = p.V_F / q.V_F
+                pt = continued_pk(s.wing, s.V_F * V_ratio, s.k_F * k_ratio, 0.005, s, V_ratio - 1.0)
             else:  # across a switch: from the state-space point itself
-                pt = continued_pk(s.wing, s.V_F, s.k_F, 0.01, s)
+                pt = continued_pk(s.wing, s.V_F, s.k_F, 0.01, s, None)
         if pt is None:
             r = flutter_pk(s.wing)
             pt = _pk_point(s.wing, r.V_F, r.k_F if math.isfinite(r.V_F) else 0.0, s.V_D, False)
