@@ -15,7 +15,8 @@ import sys
 import time
 from datetime import UTC, datetime
 
-GROUPS = ("integrator", "flutter", "nodes")
+GROUPS = ("integrator", "flutter", "map", "startup", "nodes")
+DEFAULT = ("integrator", "flutter", "map", "startup")  # the model only: no ROS
 
 
 def _machine() -> dict:
@@ -53,6 +54,13 @@ def run(smoke: bool, only) -> dict:
         out["flutter"] = {
             n: integrator.flutter_timing(w, 1 if smoke else 3) for n, w in wings.items()
         }
+    if "map" in only or "startup" in only:
+        from . import maps
+
+        if "map" in only:
+            out["map"] = maps.map_timing(root, smoke)
+        if "startup" in only:
+            out["startup"] = maps.startup(root, smoke)
     if "nodes" in only:
         from . import nodes
 
@@ -84,6 +92,9 @@ def table(res: dict) -> str:
             f"k {1e3 * f['k_s']:.0f} ms "
             f"| p-k / state space {f['pk_s'] / f['statespace_s']:.1f}× |"
         )
+    from .maps import rows as map_rows
+
+    rows += map_rows(res)
     for line in res.get("nodes", {}).get("table", []):
         rows.append(line)
     return "\n".join(rows)
@@ -93,7 +104,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="bench/run", description=__doc__.split("\n")[0])
     p.add_argument("--smoke", action="store_true", help="a few seconds: checks the suite runs")
     p.add_argument("--name", default=None, help="results/<name>.json (default: latest or smoke)")
-    p.add_argument("--only", default=",".join(GROUPS[:2]), help=f"groups, of {', '.join(GROUPS)}")
+    p.add_argument("--only", default=",".join(DEFAULT), help=f"groups, of {', '.join(GROUPS)}")
     a = p.parse_args(argv)
     only = [g for g in a.only.split(",") if g]
     bad = [g for g in only if g not in GROUPS]

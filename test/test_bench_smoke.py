@@ -18,13 +18,27 @@ RESULT = os.path.join(ROOT, "bench", "results", "smoke.json")
 def test_smoke_run_writes_every_group():
     if os.path.exists(RESULT):
         os.remove(RESULT)
-    cmd = [os.path.join(ROOT, "bench", "run"), "--smoke", "--only", "integrator,flutter,nodes"]
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    only = "integrator,flutter,map,startup,nodes"
+    cmd = [os.path.join(ROOT, "bench", "run"), "--smoke", "--only", only]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=480)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     with open(RESULT) as f:
         res = json.load(f)
     assert res["smoke"] is True
-    assert {"machine", "integrator", "flutter", "nodes", "table", "wall_s"} <= set(res)
+    groups = {"integrator", "flutter", "map", "startup", "nodes"}
+    assert groups | {"machine", "table", "wall_s"} <= set(res)
+    m = res["map"]
+    assert m["points"] == 7 and m["continued"] + m["full"] == 7 and m["pk_continued"] >= 1
+    assert m["max_rel_diff_vs_separate"] < 1e-8  # the map's points are the separate solves'
+    assert [sw["kinds"] for sw in m["switches"]] == [["divergence", "flutter"]]
+    for k in ("separate_over_map", "cli_over_map", "pk_separate_over_pk_map"):
+        assert isinstance(m[k], float) and math.isfinite(m[k]) and m[k] > 0, k
+    st = res["startup"]
+    assert st["after_cpu_s"] > 0 and st["floor_wall_s"] > 0
+    if st["before_commit"]:  # a git checkout: the tree before issue 12 ran too
+        assert math.isfinite(st["cpu_after_over_before"])
+    for row in ("| map, goland", "| map by p-k", "| start-up, "):
+        assert row in res["table"] and row in p.stdout, row
     nodes = res["nodes"]
     keys = {"simulator", "timer", "faster", "recorder", "bare", "memory", "writers", "ratios"}
     assert keys <= set(nodes)
