@@ -65,3 +65,21 @@ def test_batch_arrays_are_views_of_one_block(model):
     assert not np.shares_memory(hist.x, hist.y) and not np.shares_memory(hist.u, hist.y)
     assert hist.x.shape == (hist.tau.size, model.n) and hist.u.shape == (hist.tau.size, 2)
     assert np.isfinite(hist.y).all() and hist.y.shape == (hist.tau.size, model.C.shape[0])
+
+
+def test_free_tail_powers_are_the_recursion():
+    """The free tail's μ^1 … μ^m: the running product, as the filter's recursion gives it (to
+    the rounding of a complex product: ~√m ε, not the m ε of powers by doubling)."""
+    from aeroelastic_ros.model.stepping import _powers
+
+    mu = np.array([0.999 * np.exp(0.3j), np.exp(-0.02 + 0.05j), 1.0001 + 0j])
+    for m in (0, 1, 2, 7, 1000, 12001):
+        P = _powers(mu, m)
+        ref = np.empty((m, 3), complex)
+        z = np.ones(3, complex)
+        for k in range(m):
+            z = z * mu
+            ref[k] = z
+        assert P.shape == (m, 3) and np.all(np.abs(P - ref) <= 1e-13 * np.abs(ref))
+    real = _powers(np.array([0.5, 0.99]), 50)
+    assert real.dtype == float and np.allclose(real[:, 0], 0.5 ** np.arange(1, 51), rtol=1e-15)

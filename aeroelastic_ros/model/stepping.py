@@ -16,6 +16,7 @@ the nonlinear part converges as h².
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -235,10 +236,12 @@ class History:
 def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> History:
     """The response from τ = 0 to τ_end on a grid of step h (exact, breakpoints honoured).
 
-    A linear model runs in modal coordinates: the step forcing of each load is formed once and
-    the recurrence x_{k+1} = Φ x_k + F_k is solved per eigenvalue of A by a first-order filter
-    (scipy.signal.lfilter, in C). A cubic-stiffness model, or an ill-conditioned eigenbasis,
-    steps with :class:`Stepper`; both routes give the same history (tested).
+    A linear model runs in the real modal basis of A: the step forcing of each load is formed
+    once (over the steps it acts in) and the recurrence x_{k+1} = Φ x_k + F_k is solved per
+    real eigenvalue, or conjugate pair, by a first-order filter (scipy.signal.lfilter, in C)
+    while loads act, and by the powers of the multipliers e^{λh} after the last one ends. A
+    cubic-stiffness model, or an ill-conditioned eigenbasis, steps with :class:`Stepper`; both
+    routes give the same history (tested).
     """
     if not (np.isfinite(tau_end) and tau_end > 0):
         raise ValueError(f"parameter 'tau_end' = {tau_end!r} is invalid: allowed (0, inf)")
@@ -294,17 +297,31 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
         w[0] = np.asarray(x0, float) @ Tinv_t
     for ld in loads:
         _add_forcing(w[1:], Uu, ld, d, model, tau, h, Tinv_t)
+    ends = [ld.end for ld in loads]  # after the last load the response is free: rows >= K
+    K = n if not all(map(math.isfinite, ends)) else int(np.searchsorted(tau, max(ends, default=0)))
+    K = min(n, K + 3)
     nr, nc = lam_r.size, lam_c.size
     for j, mu in enumerate(np.exp(lam_r * h)):  # a real mode: a real first-order filter
-        w[:, j] = lfilter([1.0], [1.0, -mu], w[:, j])
+        w[:K, j] = lfilter([1.0], [1.0, -mu], w[:K, j])
     for j, mu in enumerate(np.exp(lam_c * h)):  # a pair: z = (c − i d)/2, c = 2 Re z, d = −2 Im z
         c, dd = nr + j, nr + nc + j
-        z = lfilter([1.0], [1.0, -mu], w[:, c] - 1j * w[:, dd])
-        w[:, c], w[:, dd] = z.real, -z.imag
+        z = lfilter([1.0], [1.0, -mu], w[:K, c] - 1j * w[:K, dd])
+        w[:K, c], w[:K, dd] = z.real, -z.imag
+    if K < n:  # free: w_{K-1+j} = μ^j w_{K-1}
+        last, m = w[K - 1].copy(), n - K
+        w[K:, :nr] = _powers(np.exp(lam_r * h), m) * last[:nr]
+        z = _powers(np.exp(lam_c * h), m) * (last[nr : nr + nc] - 1j * last[nr + nc :])
+        w[K:, nr : nr + nc], w[K:, nr + nc :] = z.real, -z.imag
     np.matmul(w, T.T, out=X)
     np.matmul(xu, np.hstack([model.C, model.D]).T, out=Y)  # w is spent: Y may overwrite it
     Y += model.y0
     return History(tau=tau, x=X, u=Uu, y=Y, model=model)
+
+
+def _powers(mu: np.ndarray, m: int) -> np.ndarray:
+    """μ^1 … μ^m for each μ, shape (m, len(μ)): a running product, the recursion of the filter
+    it continues (rounding error ~√m ε), vectorised over the modes."""
+    return np.cumprod(np.broadcast_to(mu, (m, mu.size)), axis=0)
 
 
 def _real_modal_basis(lam, Vec):
@@ -319,7 +336,14 @@ def _real_modal_basis(lam, Vec):
 
 def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h, P=None) -> None:
     """Add one load's zero-state response over each step to F (times P, if given: modal
-    coordinates, only on the steps the load acts in) and its u(τ_k⁺) to Uu."""
+    coordinates) and its u(τ_k⁺) to Uu; only the steps around [start, end] are visited."""
+    k0 = max(int(np.searchsorted(tau, ld.start, "right")) - 2, 0)
+    k1 = min(int(np.searchsorted(tau, ld.end, "left")) + 2, tau.size)  # samples k0 … k1 − 1
+    if k1 - k0 >= 2:
+        _add_span(F[k0 : k1 - 1], Uu[k0:k1], ld, d, model, tau[k0:k1], h, P)
+
+
+def _add_span(F, Uu, ld: Load, d: Discrete, model, tau, h, P) -> None:
     n = tau.size
     Uu += ld.value(tau + 1e-12 * np.maximum(1.0, np.abs(tau)))
     ta, tb = tau[:-1], tau[1:]
