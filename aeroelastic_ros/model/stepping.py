@@ -288,18 +288,19 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
     tau = np.arange(n) * h
     T, lam_r, lam_c = _real_modal_basis(lam, Vec)
     Tinv_t = np.linalg.inv(T).T
-    ns, no = model.n, model.C.shape[0]
-    buf = np.zeros(n * (ns + 2 + no))  # one block: see the docstring
-    xu, Y = buf[: n * (ns + 2)].reshape(n, ns + 2), buf[n * (ns + 2) :].reshape(n, no)
-    X, Uu = xu[:, :ns], xu[:, ns:]
-    w = Y[:, :ns]  # real modal coordinates of x0 and of each step's forcing
-    if x0 is not None:
-        w[0] = np.asarray(x0, float) @ Tinv_t
-    for ld in loads:
-        _add_forcing(w[1:], Uu, ld, d, model, tau, h, Tinv_t)
     ends = [ld.end for ld in loads]  # after the last load the response is free: rows >= K
     K = n if not all(map(math.isfinite, ends)) else int(np.searchsorted(tau, max(ends, default=0)))
     K = min(n, K + 3)
+    ns, no = model.n, model.C.shape[0]
+    buf = np.empty(n * (ns + 2 + no))  # one block: see the docstring
+    xu, Y = buf[: n * (ns + 2)].reshape(n, ns + 2), buf[n * (ns + 2) :].reshape(n, no)
+    X, Uu = xu[:, :ns], xu[:, ns:]
+    w = Y[:, :ns]  # real modal coordinates of x0 and of each step's forcing
+    Uu[:], w[:K] = 0.0, 0.0  # the rest is written before it is read
+    if x0 is not None:
+        w[0] = np.asarray(x0, float) @ Tinv_t
+    for ld in loads:
+        _add_forcing(w[1:K], Uu, ld, d, model, tau[:K], h, Tinv_t)
     nr, nc = lam_r.size, lam_c.size
     for j, mu in enumerate(np.exp(lam_r * h)):  # a real mode: a real first-order filter
         w[:K, j] = lfilter([1.0], [1.0, -mu], w[:K, j])
