@@ -67,19 +67,25 @@ def test_batch_arrays_are_views_of_one_block(model):
     assert np.isfinite(hist.y).all() and hist.y.shape == (hist.tau.size, model.C.shape[0])
 
 
-def test_free_tail_powers_are_the_recursion():
-    """The free tail's μ^1 … μ^m: the running product, as the filter's recursion gives it (to
-    the rounding of a complex product: ~√m ε, not the m ε of powers by doubling)."""
+def test_free_tail_powers_are_exact_to_rounding():
+    """The free tail's scale · e^{λh k}, k = 1 … m, against e^{λh k} in extended precision and
+    against the filter's own recursion run here in a loop: both within ~2e-13 of the exact
+    value after 12000 steps (the rounding of the phase k Im λh), neither drifting further."""
     from aeroelastic_ros.model.stepping import _powers
 
-    mu = np.array([0.999 * np.exp(0.3j), np.exp(-0.02 + 0.05j), 1.0001 + 0j])
-    for m in (0, 1, 2, 7, 1000, 12001):
-        P = _powers(mu, m)
-        ref = np.empty((m, 3), complex)
-        z = np.ones(3, complex)
-        for k in range(m):
-            z = z * mu
-            ref[k] = z
-        assert P.shape == (m, 3) and np.all(np.abs(P - ref) <= 1e-13 * np.abs(ref))
-    real = _powers(np.array([0.5, 0.99]), 50)
-    assert real.dtype == float and np.allclose(real[:, 0], 0.5 ** np.arange(1, 51), rtol=1e-15)
+    lh = np.log(np.array([0.999 * np.exp(0.3j), np.exp(-0.02 + 0.05j), 1.0001 + 0j]))
+    scale = np.array([1.0, -2.0 + 0.5j, 1e-3])
+    for m in (0, 1, 2, 63, 64, 65, 1000, 12001):
+        P = _powers(lh, m, scale)
+        k = np.arange(1, m + 1, dtype=np.longdouble)[:, None]
+        exact = np.exp(k * lh.astype(np.clongdouble)) * scale
+        loop = np.empty((m, 3), complex)
+        z = scale.copy()
+        for j in range(m):
+            z = z * np.exp(lh)
+            loop[j] = z
+        assert P.shape == (m, 3)
+        for got in (P, loop):
+            assert np.all(np.abs(got - exact) <= 1e-12 * np.abs(exact))
+    real = _powers(np.log(np.array([0.5, 0.99])), 50, np.ones(2))
+    assert real.dtype == float and np.allclose(real[:, 0], 0.5 ** np.arange(1, 51), rtol=1e-14)

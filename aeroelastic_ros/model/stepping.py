@@ -310,8 +310,8 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
         w[:K, c], w[:K, dd] = z.real, -z.imag
     if K < n:  # free: w_{K-1+j} = μ^j w_{K-1}
         last, m = w[K - 1].copy(), n - K
-        w[K:, :nr] = _powers(np.exp(lam_r * h), m) * last[:nr]
-        z = _powers(np.exp(lam_c * h), m) * (last[nr : nr + nc] - 1j * last[nr + nc :])
+        w[K:, :nr] = _powers(lam_r * h, m, last[:nr])
+        z = _powers(lam_c * h, m, last[nr : nr + nc] - 1j * last[nr + nc :])
         w[K:, nr : nr + nc], w[K:, nr + nc :] = z.real, -z.imag
     np.matmul(w, T.T, out=X)
     np.matmul(xu, np.hstack([model.C, model.D]).T, out=Y)  # w is spent: Y may overwrite it
@@ -319,10 +319,15 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
     return History(tau=tau, x=X, u=Uu, y=Y, model=model)
 
 
-def _powers(mu: np.ndarray, m: int) -> np.ndarray:
-    """μ^1 … μ^m for each μ, shape (m, len(μ)): a running product, the recursion of the filter
-    it continues (rounding error ~√m ε), vectorised over the modes."""
-    return np.cumprod(np.broadcast_to(mu, (m, mu.size)), axis=0)
+def _powers(lh: np.ndarray, m: int, scale) -> np.ndarray:
+    """scale · e^{λh k} for k = 1 … m and each λh, shape (m, len(λh)): blocks of 64 running
+    products (the filter's recursion, rounding ~√64 ε) times e^{λh·64 j} from ``exp`` (no
+    accumulation across blocks), so the error stays near 1e-14 over any length."""
+    B = 64
+    nb = -(-m // B)
+    P0 = np.cumprod(np.broadcast_to(np.exp(lh), (B, lh.size)), axis=0)
+    Q = np.exp(np.arange(nb)[:, None] * (B * lh)) * scale
+    return (Q[:, None, :] * P0[None, :, :]).reshape(nb * B, lh.size)[:m]
 
 
 def _real_modal_basis(lam, Vec):
