@@ -17,12 +17,18 @@ import numpy as np
 
 def _best(fn, repeat: int) -> float:
     """Best wall time of ``repeat`` calls (s)."""
-    best = np.inf
+    return _best_wall_cpu(fn, repeat)[0]
+
+
+def _best_wall_cpu(fn, repeat: int) -> tuple[float, float]:
+    """Best wall time and best CPU time of this process (s) over ``repeat`` calls; on a shared
+    machine the CPU time leaves out the time the call spent preempted."""
+    wall = cpu = np.inf
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        wall, cpu = min(wall, time.perf_counter() - t), min(cpu, time.process_time() - c)
+    return wall, cpu
 
 
 def per_step(model, n_steps: int, repeat: int) -> dict:
@@ -104,12 +110,13 @@ def batch(model, tau_end: float, h: float, repeat: int) -> dict:
         ("solve_ivp_rk45", run_ivp, 1),
     ):
         y = fn()
-        times[name] = _best(fn, rep)
+        times[name], res[f"{name}_cpu_s"] = _best_wall_cpu(fn, rep)
         res[f"{name}_s"] = times[name]
         res[f"{name}_err_rel_peak"] = float(np.max(np.abs(y - xi)) / peak)
     res["lsim_over_batch"] = times["lsim"] / times["batch"]
+    res["lsim_over_batch_cpu"] = res["lsim_cpu_s"] / res["batch_cpu_s"]
     res["ivp_over_batch"] = times["solve_ivp_rk45"] / times["batch"]
-    res["goal_lsim_over_batch"] = 20.0
+    res["goal_lsim_over_batch"] = 25.0
     return res
 
 

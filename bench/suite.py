@@ -82,8 +82,8 @@ def table(res: dict) -> str:
             f"| batch, {name}, {b['samples']} samples | {1e3 * b['batch_s']:.1f} ms, err "
             f"{b['batch_err_rel_peak']:.1e} | lsim {1e3 * b['lsim_s']:.1f} ms (err "
             f"{b['lsim_err_rel_peak']:.1e}); RK45 {1e3 * b['solve_ivp_rk45_s']:.0f} ms (err "
-            f"{b['solve_ivp_rk45_err_rel_peak']:.1e}) | {b['lsim_over_batch']:.1f}× lsim, "
-            f"{b['ivp_over_batch']:.0f}× RK45 |"
+            f"{b['solve_ivp_rk45_err_rel_peak']:.1e}) | {b['lsim_over_batch']:.1f}× lsim "
+            f"(CPU time {b['lsim_over_batch_cpu']:.1f}×), {b['ivp_over_batch']:.0f}× RK45 |"
         )
     for name, f in res.get("flutter", {}).items():
         rows.append(
