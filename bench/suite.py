@@ -46,7 +46,7 @@ def run(smoke: bool, only) -> dict:
         out["integrator"] = {
             name: {
                 "per_step": integrator.per_step(build(w), n_steps, rep),
-                "batch": integrator.batch(build(w), tau_end, 0.05, 1 if smoke else 10),
+                "batch": integrator.batch(build(w), tau_end, 0.05, 1 if smoke else 30),
             }
             for name, w in wings.items()
         }

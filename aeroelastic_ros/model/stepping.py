@@ -277,11 +277,12 @@ def simulate_stepwise(model: StateSpace, loads, n: int, h: float, x0=None) -> Hi
 
 
 def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
-    """The linear history in the real modal basis of A. Fresh pages cost more than the
-    arithmetic here, so nothing of size (n, ·) is allocated but the results, in one block: x and
-    u side by side (the outputs are then one product [x u] [C D]ᵀ) and the outputs, whose space
-    holds the modal coordinates until the outputs overwrite them. One block also lets glibc
-    keep it for the next call (its dynamic trim threshold is twice the largest block freed)."""
+    """The linear history in the real modal basis of A. Fresh pages and passes over memory
+    cost more than the arithmetic here, so nothing of size (n, ·) is allocated but the results,
+    in one block: x and u side by side with a column of ones (the outputs are then one product
+    [x u 1] [C D y0]ᵀ), and the outputs, whose space holds the modal coordinates until the
+    outputs overwrite them. One block also lets glibc keep it for the next call (its dynamic
+    trim threshold is twice the largest block freed)."""
     from scipy.signal import lfilter
 
     d = _discrete(model, h)
@@ -292,11 +293,11 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
     K = n if not all(map(math.isfinite, ends)) else int(np.searchsorted(tau, max(ends, default=0)))
     K = min(n, K + 3)
     ns, no = model.n, model.C.shape[0]
-    buf = np.empty(n * (ns + 2 + no))  # one block: see the docstring
-    xu, Y = buf[: n * (ns + 2)].reshape(n, ns + 2), buf[n * (ns + 2) :].reshape(n, no)
-    X, Uu = xu[:, :ns], xu[:, ns:]
+    buf = np.empty(n * (ns + 3 + no))  # one block: see the docstring
+    xu1, Y = buf[: n * (ns + 3)].reshape(n, ns + 3), buf[n * (ns + 3) :].reshape(n, no)
+    X, Uu = xu1[:, :ns], xu1[:, ns : ns + 2]
     w = Y[:, :ns]  # real modal coordinates of x0 and of each step's forcing
-    Uu[:], w[:K] = 0.0, 0.0  # the rest is written before it is read
+    Uu[:], w[:K], xu1[:, -1] = 0.0, 0.0, 1.0  # the rest is written before it is read
     if x0 is not None:
         w[0] = np.asarray(x0, float) @ Tinv_t
     for ld in loads:
@@ -312,10 +313,11 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
         last, m = w[K - 1].copy(), n - K
         w[K:, :nr] = _powers(lam_r * h, m, last[:nr])
         z = _powers(lam_c * h, m, last[nr : nr + nc] - 1j * last[nr + nc :])
-        w[K:, nr : nr + nc], w[K:, nr + nc :] = z.real, -z.imag
+        w[K:, nr : nr + nc] = z.real
+        np.negative(z.imag, out=w[K:, nr + nc :])
     np.matmul(w, T.T, out=X)
-    np.matmul(xu, np.hstack([model.C, model.D]).T, out=Y)  # w is spent: Y may overwrite it
-    Y += model.y0
+    CDy = np.column_stack([model.C, model.D, model.y0])
+    np.matmul(xu1, CDy.T, out=Y)  # y = C x + D u + y0; w is spent, Y may overwrite it
     return History(tau=tau, x=X, u=Uu, y=Y, model=model)
 
 
