@@ -58,7 +58,7 @@ def map_timing(root: str, smoke: bool) -> dict:
     config = os.path.join(root, "config", "goland.yaml")
     wing, axis = load_wing(config), Axis("sweep_deg", np.linspace(-60.0, 30.0, n))
     best, fm = np.inf, None
-    for _ in range(1 if smoke else 3):
+    for _ in range(1 if smoke else 5):
         t = time.perf_counter()
         fm = flutter_map(wing, [axis])
         best = min(best, time.perf_counter() - t)
