@@ -322,14 +322,15 @@ def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
 
 
 def _powers(lh: np.ndarray, m: int, scale) -> np.ndarray:
-    """scale · e^{λh k} for k = 1 … m and each λh, shape (m, len(λh)): blocks of 64 running
-    products (the filter's recursion, rounding ~√64 ε) times e^{λh·64 j} from ``exp`` (no
-    accumulation across blocks), so the error stays near 1e-14 over any length."""
-    B = 64
+    """scale · e^{λh k} for k = 1 … m and each λh, shape (m, len(λh)): blocks of 256 running
+    products (the filter's recursion, rounding ~√256 ε) times e^{λh·256 j} from ``exp`` (no
+    accumulation across blocks), so the error stays near 1e-14 over any length. Formed per λh
+    along k (a long inner loop) and returned transposed."""
+    B = 256
     nb = -(-m // B)
-    P0 = np.cumprod(np.broadcast_to(np.exp(lh), (B, lh.size)), axis=0)
-    Q = np.exp(np.arange(nb)[:, None] * (B * lh)) * scale
-    return (Q[:, None, :] * P0[None, :, :]).reshape(nb * B, lh.size)[:m]
+    P0 = np.cumprod(np.broadcast_to(np.exp(lh)[:, None], (lh.size, B)), axis=1)
+    Q = np.exp((B * lh)[:, None] * np.arange(nb)) * np.asarray(scale)[:, None]
+    return (Q[:, :, None] * P0[:, None, :]).reshape(lh.size, nb * B)[:, :m].T
 
 
 def _real_modal_basis(lam, Vec):
