@@ -27,13 +27,14 @@ SWEEP = "sweep_deg=-60:30:61"
 
 
 @pytest.fixture(scope="module")
-def goland(config_dir):
-    return load_wing(f"{config_dir}/goland.yaml")
+def wings(config_dir):
+    names = {"goland": "goland", "section": "paper_section"}
+    return {k: load_wing(f"{config_dir}/{v}.yaml") for k, v in names.items()}
 
 
 @pytest.fixture(scope="module")
-def section(config_dir):
-    return load_wing(f"{config_dir}/paper_section.yaml")
+def goland(wings):
+    return wings["goland"]
 
 
 @pytest.fixture(scope="module")
@@ -59,8 +60,8 @@ def same_point(p, r):
 
 
 @pytest.mark.parametrize("which", ["goland", "section"])
-def test_speed_polynomial_is_the_assembled_state_matrix(which, goland, section):
-    wing = goland if which == "goland" else section
+def test_speed_polynomial_is_the_assembled_state_matrix(which, wings):
+    wing = wings[which]
     model = build(wing.replace(sweep_deg=20.0))
     P = SpeedPolynomial.of(model)
     for V in (0.3, 1.0, 1.7, 4.0):
@@ -119,8 +120,9 @@ def test_pk_map_against_state_space_and_separate_pk_solves(pk_map, ss_map):
         same_point(pk_map.points[i], flutter(pk_map.points[i].wing, "pk"))
 
 
-def test_two_parameter_section_map(section):
+def test_two_parameter_section_map(wings):
     """μ × ω̄ on the section wing: every point a separate solve; the grid order is kept."""
+    section = wings["section"]
     axes = [Axis.parse("mass_ratio=8:40:5"), Axis.parse("frequency_ratio=0.3:0.8:3")]
     fm = flutter_map(section, axes)
     assert fm.shape == (5, 3) and len(fm.points) == 15 and fm.full <= 3
