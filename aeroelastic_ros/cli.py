@@ -175,8 +175,8 @@ def make_pulse(args):
 
 
 def cmd_simulate(args) -> int:
+    from .model.batch import simulate
     from .model.statespace import build
-    from .model.stepping import simulate
 
     wing = _wing(args)
     hist = simulate(build(wing), make_pulse(args), args.tau_end, args.h)

@@ -69,7 +69,7 @@ def batch(model, tau_end: float, h: float, repeat: int) -> dict:
     from scipy.signal import lsim
 
     from aeroelastic_ros.model import Blast, simulate
-    from aeroelastic_ros.model.stepping import simulate_stepwise
+    from aeroelastic_ros.model.batch import simulate_stepwise
 
     load = Blast(1.0, 15.0, 1.0, 0.0)
     exact = simulate(model, load, tau_end, h)  # exact: FOH with the breakpoints on the grid

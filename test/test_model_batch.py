@@ -1,5 +1,5 @@
-"""The batch route of :func:`simulate` (real modal basis, shared buffers) against the per-step
-:class:`Stepper` and against a plain complex modal recurrence written out here.
+"""The batch route of :func:`simulate` (model/batch.py: real modal basis, one block) against the
+per-step :class:`Stepper` and against a plain complex modal recurrence written out here.
 
 The batch route runs the recurrence in the real basis [v_r, Re v_c, Im v_c] with one complex
 filter per conjugate pair; the reference below filters every complex eigenvalue separately with
@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from aeroelastic_ros.model import Blast, Gust1Cos, GustSharp, build, simulate
+from aeroelastic_ros.model.batch import simulate_stepwise
 from aeroelastic_ros.model.config import load_wing
-from aeroelastic_ros.model.stepping import _add_forcing, _discrete, simulate_stepwise
+from aeroelastic_ros.model.stepping import _add_forcing, _discrete
 
 LOADS = {
     "blast": Blast(amplitude=1.0, tau_p=15.0, r=1.0, tau0=1.234),
@@ -71,7 +72,7 @@ def test_free_tail_powers_are_exact_to_rounding():
     """The free tail's scale · e^{λh k}, k = 1 … m, against e^{λh k} in extended precision and
     against the filter's own recursion run here in a loop: both within ~2e-13 of the exact
     value after 12000 steps (the rounding of the phase k Im λh), neither drifting further."""
-    from aeroelastic_ros.model.stepping import _powers
+    from aeroelastic_ros.model.batch import _powers
 
     lh = np.log(np.array([0.999 * np.exp(0.3j), np.exp(-0.02 + 0.05j), 1.0001 + 0j]))
     scale = np.array([1.0, -2.0 + 0.5j, 1e-3])
