@@ -16,20 +16,20 @@ the nonlinear part converges as h².
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import expm
 
 from .loads import Load, LoadSet, Piece
-from .statespace import OUTPUTS, StateSpace
+from .statespace import StateSpace
 
 
 class Discrete:
     """The exact discretisation of (A, B) over one step h."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, h: float, B_nl: np.ndarray | None = None):
+        from scipy.linalg import expm  # here, not at import: the flutter commands never step
+
         n, m0 = B.shape
         Bf = B if B_nl is None else np.hstack([B, B_nl])
         m = Bf.shape[1]
@@ -48,6 +48,8 @@ class Discrete:
     def harmonic(self, om: float) -> tuple[np.ndarray, np.ndarray]:
         """Hc, Hs for a harmonic input of frequency Ω (per τ)."""
         if om not in self._harm:
+            from scipy.linalg import expm
+
             n, m = self.B.shape
             M = np.zeros((n + 2 * m, n + 2 * m))
             M[:n, :n], M[:n, n : n + m] = self.A, self.B
@@ -210,89 +212,16 @@ def _cached_disc(model: StateSpace, h: float) -> Discrete:
     return _discrete(model, h)
 
 
-@dataclass
-class History:
-    """A response history on the τ grid: states x (N, n), inputs u (N, 2), outputs (N, n_out)."""
-
-    tau: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    y: np.ndarray
-    model: StateSpace
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.y[:, OUTPUTS.index(name)]
-
-    @property
-    def t(self) -> np.ndarray:
-        """Physical time t = τ b / U (s)."""
-        return self.tau * self.model.wing.b / self.model.wing.U
+def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h, P=None) -> None:
+    """Add one load's zero-state response over each step to F (times P, if given: modal
+    coordinates) and its u(τ_k⁺) to Uu; only the steps around [start, end] are visited."""
+    k0 = max(int(np.searchsorted(tau, ld.start, "right")) - 2, 0)
+    k1 = min(int(np.searchsorted(tau, ld.end, "left")) + 2, tau.size)  # samples k0 … k1 − 1
+    if k1 - k0 >= 2:
+        _add_span(F[k0 : k1 - 1], Uu[k0:k1], ld, d, model, tau[k0:k1], h, P)
 
 
-def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> History:
-    """The response from τ = 0 to τ_end on a grid of step h (exact, breakpoints honoured).
-
-    A linear model runs in modal coordinates: the step forcing of each load is formed once and
-    the recurrence x_{k+1} = Φ x_k + F_k is solved per eigenvalue of A by a first-order filter
-    (scipy.signal.lfilter, in C). A cubic-stiffness model, or an ill-conditioned eigenbasis,
-    steps with :class:`Stepper`; both routes give the same history (tested).
-    """
-    if not (np.isfinite(tau_end) and tau_end > 0):
-        raise ValueError(f"parameter 'tau_end' = {tau_end!r} is invalid: allowed (0, inf)")
-    if not (np.isfinite(h) and h > 0):
-        raise ValueError(f"parameter 'h' = {h!r} is invalid: allowed (0, inf)")
-    loads = list(loads) if isinstance(loads, list | tuple) else [loads]
-    tau_ws = {ld.tau_w for ld in loads if ld.tau_w is not None}
-    if len(tau_ws) > 1:
-        raise ValueError("loads with different traveling-gust parameters tau_w in one run")
-    if tau_ws and model.tau_w not in tau_ws:
-        model = model.with_gust(tau_ws.pop())
-    n = int(np.floor(tau_end / h + 1e-9)) + 1
-    if not model.wing.nonlinear:
-        lam, Vec = np.linalg.eig(model.A)
-        if np.linalg.cond(Vec) < 1e8:
-            return _simulate_modal(model, loads, n, h, x0, lam, Vec)
-    return simulate_stepwise(model, loads, n, h, x0)
-
-
-def simulate_stepwise(model: StateSpace, loads, n: int, h: float, x0=None) -> History:
-    """The batch history by the per-step :class:`Stepper` (n grid points)."""
-    st = Stepper(model, h, x0)
-    for ld in loads:
-        st.add_load(ld)
-    X = np.empty((n, model.n))
-    Uu = np.empty((n, 2))
-    X[0], Uu[0] = st.x, st.input()
-    for k in range(1, n):
-        X[k] = st.advance()
-        Uu[k] = st.input()
-    tau = np.arange(n) * h
-    return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
-
-
-def _simulate_modal(model, loads, n, h, x0, lam, Vec) -> History:
-    from scipy.signal import lfilter
-
-    d = _discrete(model, h)
-    tau = np.arange(n) * h
-    F = np.zeros((n - 1, model.n))
-    Uu = np.zeros((n, 2))
-    for ld in loads:
-        _add_forcing(F, Uu, ld, d, model, tau, h)
-    Vinv = np.linalg.inv(Vec)
-    e = np.empty((n, model.n), complex)
-    e[0] = Vinv @ (np.zeros(model.n) if x0 is None else np.asarray(x0, float))
-    e[1:] = F @ Vinv.T
-    mu = np.exp(lam * h)
-    Z = np.empty_like(e)
-    for j in range(model.n):
-        Z[:, j] = lfilter([1.0], [1.0, -mu[j]], e[:, j])
-    X = np.ascontiguousarray((Z @ Vec.T).real)
-    return History(tau=tau, x=X, u=Uu, y=model.outputs(X, Uu), model=model)
-
-
-def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
-    """Add one load's zero-state response over each step to F and its u(τ_k⁺) to Uu."""
+def _add_span(F, Uu, ld: Load, d: Discrete, model, tau, h, P) -> None:
     n = tau.size
     Uu += ld.value(tau + 1e-12 * np.maximum(1.0, np.abs(tau)))
     ta, tb = tau[:-1], tau[1:]
@@ -308,7 +237,7 @@ def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
         for om, cc, cs in harm:
             Hc, Hs = d.harmonic(om)
             f += cc @ Hc.T + cs @ Hs.T
-        F[whole] += f
+        F[whole] += f if P is None else f @ P
     one = LoadSet([ld])
     for k in np.nonzero(cut)[0]:  # steps a breakpoint falls inside: split them
         x = np.zeros(model.n)
@@ -317,4 +246,14 @@ def _add_forcing(F, Uu, ld: Load, d: Discrete, model, tau, h) -> None:
             pc = one.piece(t0, probe=0.5 * (t0 + t1))
             sub = d if abs(t1 - t0 - h) <= 1e-12 * h else _cached_disc(model, round(t1 - t0, 15))
             x = sub.apply(x, None if pc.zero else pc)
-        F[k] += x
+        F[k] += x if P is None else x @ P
+
+
+def __getattr__(name: str):
+    """The batch API (:func:`simulate`, :class:`History`) lives in :mod:`batch`; old imports
+    from here keep working."""
+    if name in ("History", "simulate", "simulate_stepwise"):
+        from . import batch
+
+        return getattr(batch, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
