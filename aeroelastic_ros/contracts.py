@@ -26,6 +26,13 @@ CONFIG_SCHEMA = "aeroelastic_ros/config@1"
 KINDS = ("blast", "sonic_boom", "gust_1cos", "gust_sharp", "gust_traveling")
 MAX_BYTES = 4096  # of the UTF-8 encoding, not characters
 _ID = re.compile(r"^[A-Za-z0-9._:-]{1,64}$")
+LIMITS: dict[str, tuple[float, float, bool]] = {
+    "t_start": (0.0, 1e9, False),
+    "amplitude": (-100.0, 100.0, False),
+    "tau_p": (0.0, 1e4, True),
+    "tau_w": (0.0, 1.0, True),
+}
+"""The numeric fields of an event: (low, high, low end open); the high end is closed."""
 _NEEDS_TAU_P = {"blast", "sonic_boom", "gust_1cos"}
 _FIELDS = {"schema", "id", "kind", "t_start", "amplitude", "tau_p", "tau_w"}
 
@@ -52,7 +59,8 @@ class Event:
         return json.dumps(d, allow_nan=False)
 
 
-def _number(d: dict, key: str, lo: float, hi: float, lo_open: bool, eid) -> float:
+def _number(d: dict, key: str, eid) -> float:
+    lo, hi, lo_open = LIMITS[key]
     v = d[key]
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise EventError(f"field '{key}' = {v!r} is not a number", eid)
@@ -110,19 +118,19 @@ def parse_event(text: str | bytes) -> Event:
         raise EventError(f"field 'kind' = {kind!r}, expected one of {', '.join(KINDS)}", eid)
     if "amplitude" not in d:
         raise EventError("missing field 'amplitude'", eid)
-    amp = _number(d, "amplitude", -100.0, 100.0, False, eid)
-    t_start = _number(d, "t_start", 0.0, 1e9, False, eid) if "t_start" in d else None
+    amp = _number(d, "amplitude", eid)
+    t_start = _number(d, "t_start", eid) if "t_start" in d else None
     tau_p = tau_w = None
     if kind in _NEEDS_TAU_P:
         if "tau_p" not in d:
             raise EventError(f"missing field 'tau_p' (required for {kind})", eid)
-        tau_p = _number(d, "tau_p", 0.0, 1e4, True, eid)
+        tau_p = _number(d, "tau_p", eid)
     elif "tau_p" in d:
         raise EventError(f"field 'tau_p' does not apply to {kind}", eid)
     if kind == "gust_traveling":
         if "tau_w" not in d:
             raise EventError("missing field 'tau_w' (required for gust_traveling)", eid)
-        tau_w = _number(d, "tau_w", 0.0, 1.0, True, eid)
+        tau_w = _number(d, "tau_w", eid)
     elif "tau_w" in d:
         raise EventError(f"field 'tau_w' does not apply to {kind}", eid)
     return Event(id=eid, kind=kind, amplitude=amp, t_start=t_start, tau_p=tau_p, tau_w=tau_w)
@@ -268,6 +276,7 @@ __all__ = [
     "EVENT_SCHEMA",
     "FEEDBACK_SCHEMA",
     "KINDS",
+    "LIMITS",
     "MAX_BYTES",
     "Event",
     "EventError",

@@ -1,5 +1,7 @@
-"""pulse_injector: its parameter checks, and the installed executable over real DDS on sim time."""
+"""pulse_injector: its parameter checks (core.injector), and the installed executable over real
+DDS on sim time."""
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -10,13 +12,14 @@ from pathlib import Path
 
 import pytest
 import yaml
+from test_injector_core import ROWS
 
 from aeroelastic_ros import contracts as events
-from aeroelastic_ros.nodes import pulse_injector as pi
+from aeroelastic_ros.core import injector as pi
 from aeroelastic_ros.nodes.spinner import Spinner
 
 EXE = Path(sys.executable).parent / "pulse_injector"
-DEFAULTS = {k: v[0] for k, v in pi.SCALARS.items()}
+DEFAULTS = {k: s.default for k, s in pi.SPECS.items()}
 
 
 def _params(**over) -> dict:
@@ -39,7 +42,7 @@ def test_check_params_accepts_the_default_config(config_dir):
     with open(Path(config_dir) / "default.yaml") as f:
         doc = yaml.safe_load(f)
     plan = pi.check_params(_params(**doc["pulse_injector"]["ros__parameters"]))
-    assert plan.schedule == (pi.Spec("blast", 0.02, 15.0, 1.0, 2.0),)
+    assert plan.schedule == (pi.EventSpec("blast", 0.02, 15.0, 1.0, 2.0),)
     assert plan.period_s == 0.0 and plan.demand.kind == "blast"
 
 
@@ -65,29 +68,33 @@ def test_check_params_names_the_offending_key(over, key):
     assert key in str(e.value) and "\n" not in str(e.value)
 
 
-@pytest.mark.parametrize("field", sorted(pi.RANGES))
+@pytest.mark.parametrize("field", ["amplitude", "t_start", "tau_p", "tau_w"])
 def test_injector_ranges_agree_with_parse_event(field):
-    """The injector's own limits must be exactly the schema's, at and just past each edge."""
-    lo, hi, lo_open = pi.RANGES[field]
+    """The injector's own limits must be exactly the schema's, at and just past each edge: those
+    of the schedule's array (element by element) and of the periodic and on-demand events."""
+    specs = [pi.SPECS[k] for k in (f"schedule_{field}", f"periodic_{field}", f"demand_{field}")
+             if k in pi.SPECS]  # fmt: skip
     base = {"schema": events.SCHEMA, "id": "x", "kind": "gust_traveling", "amplitude": 1.0}
     base["tau_w"] = 0.5
     if field == "tau_p":
         base = dict(base, kind="blast", tau_w=None, tau_p=1.0)
         del base["tau_w"]
-    eps = 1e-9 * max(1.0, abs(hi))
-    for x in (lo, hi, lo - eps, hi + eps, (lo + hi) / 2):
-        doc = json.dumps(dict(base, **{field: x}))
-        try:
-            events.parse_event(doc)
-            schema_ok = True
-        except events.EventError:
-            schema_ok = False
-        try:
-            pi._in_range("k", x, field)
-            mine_ok = True
-        except pi.ConfigError:
-            mine_ok = False
-        assert schema_ok == mine_ok, (field, x)
+    for spec in specs:
+        lo, hi = spec.lo, spec.hi
+        eps = 1e-9 * max(1.0, abs(hi))
+        for x in (lo, hi, lo - eps, hi + eps, (lo + hi) / 2):
+            doc = json.dumps(dict(base, **{field: x}))
+            try:
+                events.parse_event(doc)
+                schema_ok = True
+            except events.EventError:
+                schema_ok = False
+            try:
+                dataclasses.replace(spec, kind="float").check(x)  # one element, or the scalar
+                mine_ok = True
+            except ValueError:
+                mine_ok = False
+            assert schema_ok == mine_ok, (spec.name, x)
 
 
 # --- over DDS ------------------------------------------------------------------------------
@@ -187,7 +194,7 @@ def injector(tmp_path, ros_env, probe):
         ok = wait_for(
             lambda: (
                 node.count_publishers("/wing/events") >= 1
-                and node.count_subscribers("/clock") >= 1
+                and (node.count_subscribers("/clock") >= 1 or not sim_time)  # rclpy's follower
                 and node.count_subscribers("/wing/event_feedback") >= 1
             )
         )
@@ -219,14 +226,7 @@ def _parsed(probe):
 
 
 def test_schedule_events_follow_the_sim_clock(injector, probe):
-    rows = [
-        ("blast", 0.5, 1.0, 15.0, 1.0),
-        ("sonic_boom", 5.0, -2.0, 10.0, 1.0),
-        ("gust_1cos", 6.0, 0.5, 20.0, 1.0),
-        ("gust_sharp", 7.0, 0.25, 1.0, 1.0),
-        ("gust_traveling", 8.0, 0.1, 1.0, 0.5),
-        ("blast", 9.0, 1.0, 15.0, 1.0),
-    ]
+    rows = ROWS  # the Dispatcher's own test (test_injector_core) walks the same clock
     injector(_params(send_ahead_s=1.0, **_schedule(*rows)))
     time.sleep(1.0)  # no /clock yet: nothing may be sent although the first event is due
     assert probe.received() == []

@@ -259,16 +259,17 @@ def test_wing_replace_refusal_leaves_the_wing_unchanged(data):
 
 # ---- the injector's parameter set ---------------------------------------------------------
 def _injector_params(draw):
-    from aeroelastic_ros.nodes.pulse_injector import SCALARS
+    from aeroelastic_ros.core.injector import SCHEDULE_KEYS, SPECS
 
-    p = {k: v[0] for k, v in SCALARS.items()}
+    scalars = {k: s.default for k, s in SPECS.items() if k not in SCHEDULE_KEYS}
+    p = dict(scalars)
     n = draw(st.integers(0, 3))
     p["schedule_kind"] = draw(st.lists(st.text(max_size=8) | st.sampled_from(["blast", "gust_sharp"]), min_size=n, max_size=n))  # noqa: E501  # fmt: skip
     for k in ("schedule_t_start", "schedule_amplitude", "schedule_tau_p", "schedule_tau_w"):
         m = n if draw(st.integers(0, 5)) else draw(st.integers(0, 4))
         p[k] = draw(st.lists(st.floats(allow_nan=True), min_size=m, max_size=m))
-    for k in draw(st.lists(st.sampled_from(sorted(SCALARS)), unique=True, max_size=4)):
-        default = SCALARS[k][0]
+    for k in draw(st.lists(st.sampled_from(sorted(scalars)), unique=True, max_size=4)):
+        default = scalars[k]
         if isinstance(default, str):
             p[k] = draw(st.text(max_size=10) | st.sampled_from(["blast", "gust_traveling"]))
         else:
@@ -280,7 +281,7 @@ def _injector_params(draw):
 @given(data=st.data())
 def test_injector_parameter_sets_give_a_plan_or_one_config_error(data):
     from aeroelastic_ros import contracts as events
-    from aeroelastic_ros.nodes.pulse_injector import ConfigError, check_params
+    from aeroelastic_ros.core.injector import ConfigError, check_params
 
     p = _injector_params(data.draw)
     try:

@@ -65,15 +65,14 @@ def simulator_cases(form: str):
 
 
 def injector_cases():
-    from aeroelastic_ros.nodes.pulse_injector import SCALARS
+    from aeroelastic_ros.core.injector import SPECS
 
     out = []
-    for name, (_default, lo, hi, _) in SCALARS.items():
-        if lo is None:
+    for name, s in SPECS.items():
+        if s.kind == "choice":
             out += [(name, "warp", "not a choice"), (name, "1.0", "wrong type")]
-        else:
-            lo_open = name.endswith(("tau_p", "tau_w"))
-            out += _float_cases(name, lo, hi, lo_open)
+        elif s.kind == "float":
+            out += _float_cases(name, s.lo, s.hi, s.lo_open)
     out += [("period_s", "0.01", "below 0.05")]
     out += [("schedule_kind", "['warp']", "not a choice"), ("schedule_kind", "5", "wrong type")]
     for key in ("schedule_t_start", "schedule_amplitude", "schedule_tau_p", "schedule_tau_w"):
@@ -310,14 +309,14 @@ def test_bad_parameter_at_start_is_refused(node, form, param, value, what, tmp_p
 
 def test_every_declared_parameter_has_start_cases():
     """The case lists cover every parameter each node declares (read from the node classes)."""
+    from aeroelastic_ros.core.injector import SPECS as INJECTOR_SPECS
     from aeroelastic_ros.model.params import SPECS
     from aeroelastic_ros.nodes.flutter_monitor import MONITOR_PARAMS, NODE_PARAMS
-    from aeroelastic_ros.nodes.pulse_injector import SCALARS, SCHEDULE_KEYS
     from aeroelastic_ros.nodes.simulator import NODE_SPECS
 
     declared = {
         "simulator": set(SPECS) | set(NODE_SPECS),
-        "pulse_injector": set(SCALARS) | set(SCHEDULE_KEYS),
+        "pulse_injector": set(INJECTOR_SPECS),
         "flutter_monitor": set(MONITOR_PARAMS) | set(NODE_PARAMS),
         "recorder": {"topics", "topic_regex", "output", "chunk_size", "compression"},
         "rerun_bridge": {"mode", "url", "rrd_path", "port", "flush_period_s", "phase_stride",

@@ -12,6 +12,7 @@ Spec kinds: the model's ``float``, ``int``, ``choice``, ``lift_slope``, plus ``b
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -47,7 +48,7 @@ def check(spec: Spec, value: Any) -> Any:
             )
         return list(value)
     if spec.kind == "float_array":
-        if not isinstance(value, list | tuple):
+        if not isinstance(value, list | tuple | array):  # rclpy: array('d') at run time
             raise ValueError(
                 f"parameter '{spec.name}' = {value!r} is invalid: expected a list of numbers"
             )
