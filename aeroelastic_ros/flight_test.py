@@ -3,11 +3,11 @@
 Starts simulator, pulse injector, flutter monitor, recorder and rerun bridge as processes; then,
 like a flight-flutter test, steps the speed towards the computed flutter speed with a blast at
 each step, lets the monitor identify each free decay, and finally goes just past flutter until
-the monitor flags growth or the simulator's amplitude limit stops it. Leaves the bag and
-``bags/<run>.rrd`` and prints a summary: per step the monitor's least-damped mode next to the
-eigenvalue's, the flutter speed it predicts from the subcritical steps, and the instrument's own
-health (pacing, samples lost at each consumer). One SIGINT, SIGTERM or SIGHUP stops every node,
-closes the bag, prints the summary so far and exits 130, 143 or 129.
+the monitor flags growth or the simulator's amplitude limit stops it. Leaves the bag folder
+``bags/<run>/`` and ``bags/<run>.rrd`` and prints a summary: per step the monitor's least-damped
+mode next to the eigenvalue's, the flutter speed it predicts from the subcritical steps, and the
+instrument's own health (pacing, samples lost at each consumer). One SIGINT, SIGTERM or SIGHUP
+stops every node, closes the bag, prints the summary so far and exits 130, 143 or 129.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def main(argv=None) -> int:
         raise ValueError(f"{args.config}: no flutter found below V = 20, nothing to fly towards")
     run = args.run or "flight-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     os.makedirs(args.bags, exist_ok=True)
-    bag, rrd = os.path.join(args.bags, run + ".mcap"), os.path.join(args.bags, run + ".rrd")
+    bag, rrd = os.path.join(args.bags, run), os.path.join(args.bags, run + ".rrd")
     U_F = res.U_F_m_s if wing.form == "dimensional" else res.V_F
     unit = "m/s" if wing.form == "dimensional" else "(V)"
     print(f"[flight-test] {args.config}: computed flutter speed {U_F:.2f} {unit}, "
@@ -152,8 +152,10 @@ def main(argv=None) -> int:
             signal.signal(s, h)
     summary(steps, U_F, unit, res, wing, health)
     for path in (bag,) + (() if args.viewer else (rrd,)):
-        ok = os.path.exists(path) and os.path.getsize(path) > 0
-        print(f"[flight-test] {'wrote' if ok else 'MISSING'} {path}", flush=True)
+        done = os.path.join(path, "metadata.yaml") if path == bag else path  # a finished bag
+        ok = os.path.exists(done) and os.path.getsize(done) > 0
+        shown = os.path.join(path, "") if path == bag else path
+        print(f"[flight-test] {'wrote' if ok else 'MISSING'} {shown}", flush=True)
         if not ok and rc == 0:
             rc = 1
     return rc
