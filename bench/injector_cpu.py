@@ -33,8 +33,8 @@ import sys, rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 rclpy.init(args=["x", "--ros-args", "-p", "use_sim_time:=true"])
-node = rclpy.create_node("bare_" + sys.argv[1])
-ex = EventsExecutor() if sys.argv[1] == "events" else SingleThreadedExecutor()
+node = rclpy.create_node(sys.argv[1])
+ex = EventsExecutor() if sys.argv[1] == "bare_events" else SingleThreadedExecutor()
 ex.add_node(node)
 print("ready", flush=True)
 try:
@@ -43,7 +43,8 @@ try:
 except KeyboardInterrupt:
     pass
 """
-BARES = {"default": "bare rclpy node, sim time", "events": "bare node, EventsExecutor, sim time"}
+BARES = {"bare_default": "bare rclpy node, sim time",
+         "bare_events": "bare node, EventsExecutor, sim time"}  # fmt: skip
 
 
 def _injector(tree: str | None) -> list:
@@ -69,7 +70,8 @@ def measure(seconds: float, clock_period: float, tmp: Path, tree: str | None = N
         procs["simulator"] = ps.start(
             "simulator",
             [BIN / "simulator", "--ros-args", "--params-file", CONFIG,
-             "-p", f"simulator:clock_period_s:={clock_period}", *launcher.hold_args(3, 20.0)],
+             "-p", f"simulator:clock_period_s:={clock_period}",
+             *launcher.hold_args(["pulse_injector", *BARES], 20.0)],
             wait="rate_factor =",
         )  # fmt: skip
         time.sleep(0.5)  # the schedule's blast (t = 2 s) leaves at t = 1 s, inside the window

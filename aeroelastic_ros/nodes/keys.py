@@ -11,18 +11,14 @@ with the commands' word for word.
 
 from __future__ import annotations
 
-from ..core import bridge, monitor, recording, simulation
+from ..core import bridge, injector, monitor, recording, simulation
 from ..model.config import ConfigError, param_lines, read_sections
 from ..model.params import SPECS
 
 ROS_KEYS = frozenset({"use_sim_time", "start_type_description_service"})  # rclpy declares them
-_PULSE = ("schedule_kind", "schedule_t_start", "schedule_amplitude", "schedule_tau_p",
-          "schedule_tau_w", "period_s", "periodic_kind", "periodic_amplitude", "periodic_tau_p",
-          "periodic_tau_w", "demand_kind", "demand_amplitude", "demand_tau_p", "demand_tau_w",
-          "demand_lead_s", "send_ahead_s")  # fmt: skip
 NODE_KEYS: dict[str, frozenset[str]] = {  # node -> the ``allowed`` of its refusal
     "simulator": frozenset({*SPECS, *simulation.NODE_SPECS}),
-    "pulse_injector": frozenset({*_PULSE, *ROS_KEYS}),
+    "pulse_injector": frozenset(injector.SPECS),
     "flutter_monitor": frozenset({*monitor.MONITOR_SPECS, *monitor.NODE_SPECS}),
     "recorder": frozenset(recording.NODE_SPECS),
     "rerun_bridge": frozenset(bridge.NODE_SPECS),
