@@ -4,6 +4,8 @@
     aeroelastic-ros simulate CONFIG --pulse blast|sonic_boom|gust_1cos|gust_sharp|gust_traveling
                                   [--amplitude A] [--tau-p T] [--tau0 T] [--r R] [--tau-w W]
                                   --tau-end T [--h H] --csv FILE [--set K=V]
+    aeroelastic-ros fly CONFIG --schedule FILE --duration S --bag DIR [--monitor]
+                                          a flight at batch speed, straight into a bag
     aeroelastic-ros run CONFIG ...        start the nodes as processes (no ROS launch needed)
     aeroelastic-ros flight-test CONFIG    the main job: a scripted flutter test flight
     aeroelastic-ros replay BAG ...        republish a recorded bag, like ros2 bag play
@@ -125,6 +127,40 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_fly(args) -> int:
+    import os
+    import re
+
+    from .offline import ProgressBar, fly, load_setup
+
+    if os.path.lexists(args.bag):
+        raise ValueError(f"--bag {args.bag}: exists already; not overwriting it")
+    parent = os.path.dirname(os.path.abspath(args.bag))
+    if not os.path.isdir(parent):
+        raise ValueError(f"--bag {args.bag}: no folder {parent}")
+    if not re.fullmatch(r"[A-Za-z0-9._:-]{1,60}", args.id_prefix):
+        raise ValueError(f"--id-prefix {args.id_prefix!r}: allowed 1-60 of A-Z a-z 0-9 . _ : -")
+    setup = load_setup(args.config, args.schedule)
+    monitor = None
+    if args.monitor:
+        from .offline_monitor import OfflineMonitor
+
+        monitor = OfflineMonitor.for_config(args.config)
+    bar = ProgressBar(max(1, round(args.duration * 1e9 / setup.dt_ns)), setup.dt_ns)
+    r = fly(setup, args.duration, args.bag, prefix=args.id_prefix, monitor=monitor,
+            compression=args.compression, progress=bar)  # fmt: skip
+    if bar.on and r.stopped:
+        print(file=sys.stderr)
+    e = r.events
+    print(f"wrote {r.bag}: {r.messages} messages, {r.sim_s:.3f} s of sim time in {r.wall_s:.2f} s "
+          f"({r.sim_s / r.wall_s:.0f}x real time); events sent {e['sent']}, accepted "
+          f"{e['accepted']}, refused {e['refused']}, skipped {e['skipped']}")  # fmt: skip
+    if r.stopped:
+        print(f"aeroelastic-ros fly: the flight stopped early: {r.stopped}", file=sys.stderr)
+        return 1
+    return 0
+
+
 DELEGATES = {
     "run": (".launcher", "start the nodes as separate processes"),
     "flight-test": (".flight_test", "the main job: a scripted flutter test flight"),
@@ -169,6 +205,16 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--csv", required=True, help="output file, '-' for stdout")
     s.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
     s.set_defaults(func=cmd_simulate)
+
+    y = sub.add_parser("fly", help="a flight at batch speed, straight into a bag (no DDS)")
+    y.add_argument("config", help="params file: the wing and the simulator's section")
+    y.add_argument("--schedule", required=True, help="params file with a pulse_injector section")
+    y.add_argument("--duration", type=float, required=True, help="sim seconds after t0")
+    y.add_argument("--bag", required=True, help="the bag folder to write (must not exist)")
+    y.add_argument("--monitor", action="store_true", help="the flutter monitor's outputs too")
+    y.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    y.add_argument("--id-prefix", default="fly-", help="event ids: PREFIX0001, PREFIX0002 ...")
+    y.set_defaults(func=cmd_fly)
 
     for name, (module, hlp) in DELEGATES.items():
         d = sub.add_parser(name, help=hlp, add_help=False)

@@ -50,6 +50,24 @@ def profiles_to_yaml(profiles: list[QoSProfile]) -> str:
     return "\n".join(line for qos in profiles for line in profile_to_lines(qos))
 
 
+def as_discovered(profile: QoSProfile) -> QoSProfile:
+    """A publisher's profile as subscribers learn it from DDS discovery, which is what the
+    recorder writes as ``offered_qos_profiles``: reliability and durability kept, history
+    unknown and depth 0 (discovery carries neither), liveliness automatic, durations infinite
+    (Fast DDS, Jazzy). The offline flight writes its channels' metadata with it."""
+    return QoSProfile(
+        history=HistoryPolicy.UNKNOWN,
+        depth=0,
+        reliability=profile.reliability,
+        durability=profile.durability,
+        deadline=Infinite,
+        lifespan=Infinite,
+        liveliness=LivelinessPolicy.AUTOMATIC,
+        liveliness_lease_duration=Infinite,
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
+    )
+
+
 def _policy(enum, value, default):
     if isinstance(value, int) and not isinstance(value, bool):  # metadata version <= 8
         try:

@@ -54,6 +54,17 @@ def open_mcap(path: str, chunk_size: int, compression: str, library: str = ""):
     return stream, writer
 
 
+def channel_metadata(type_name: str, offered_qos: list) -> tuple[str, bytes, dict]:
+    """(schema name, ``ros2msg`` definition, channel metadata) of a topic as rosbag2 writes
+    them; DefinitionError for an unknown type."""
+    name = definitions.schema_name(type_name)
+    metadata = {
+        "offered_qos_profiles": profiles_to_yaml(offered_qos),
+        "topic_type_hash": definitions.type_hash(name),
+    }
+    return name, definitions.full_text(name), metadata
+
+
 def write_metadata(folder: str, files: list[str]) -> str:
     """``folder/metadata.yaml`` from the summaries of the (finished) ``files``."""
     summaries = []
@@ -115,12 +126,7 @@ class BagWriter:
         Raises :class:`~aeroelastic_ros.bag.definitions.DefinitionError` for an unknown type.
         Returns 0 when the writer has failed.
         """
-        name = definitions.schema_name(type_name)
-        metadata = {
-            "offered_qos_profiles": profiles_to_yaml(offered_qos),
-            "topic_type_hash": definitions.type_hash(name),
-        }
-        text = definitions.full_text(name)
+        name, text, metadata = channel_metadata(type_name, offered_qos)
         if not self.ok:
             return 0
         try:

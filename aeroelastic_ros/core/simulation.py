@@ -171,6 +171,39 @@ class SimulationCore:
         self.k = k1
         return self.stamp_ns(k1), y
 
+    def advance_many(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Up to ``n`` samples at once: (stamps ns (m,), outputs (m, n_out)), bit for bit what
+        ``m`` calls of :meth:`advance` return (:meth:`Stepper.run`), for an offline flight.
+
+        It stops before the first sample at which a pending event starts (``m`` may then be 0:
+        take that sample with :meth:`advance`). A block that reaches the amplitude limit or a
+        non-finite state is done again by :meth:`advance`, sample by sample, which stops where
+        the live simulator would.
+        """
+        k = self.k
+        if self.stopped or n <= 0:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, len(OUTPUTS)))
+        stamps = self.t0_ns + np.arange(k + 1, k + n + 1, dtype=np.int64) * self.dt_ns
+        t_event = self.scheduler.next_start()
+        if t_event is not None:  # advance() applies an event at the first t(k) >= t_start
+            n = int(np.count_nonzero(stamps / 1e9 < t_event))
+            stamps = stamps[:n]
+        if n == 0:
+            return stamps, np.zeros((0, len(OUTPUTS)))
+        saved = self.stepper.save()
+        X, Y = self.stepper.run(n)
+        big = 1e150  # below this, y·y + x·x is finite for every sample (advance()'s test)
+        ok = (np.abs(X) < big).all() and (np.abs(Y) < big).all()
+        ok = ok and bool((np.abs(Y[:, _I["xi"]]) < self.limits.xi).all())
+        ok = ok and bool((np.abs(Y[:, _I["alpha"]]) < self.limits.alpha).all())
+        if ok:
+            self.k = k + n
+            return stamps, Y
+        self.stepper.restore(saved)
+        Y = np.zeros((0, len(OUTPUTS)))
+        done = [s for s in (self.advance() for _ in range(n)) if s is not None]  # stops: None
+        return stamps[: len(done)], np.array([y for _, y in done]) if done else Y
+
     def _applied(self, recomputed) -> None:
         self.recomputed += recomputed
 

@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import struct
 
+import numpy as np
+
 __all__ = [
     "ENCAPSULATION",
+    "cdr_string",
     "StampCounter",
     "TelemetryCDR",
     "read_joint_state",
@@ -70,6 +73,51 @@ class TelemetryCDR:
             self._vector.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, N),
             self._wrench.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, lift, 0.0, -moment, 0.0),
         )  # fmt: skip
+
+    def rows(self, stamps_ns: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The same four messages for many samples at once: structured arrays whose row i is
+        byte for byte :meth:`pack` of sample i. ``v`` holds :meth:`pack`'s nine values as
+        columns (h, α, ḣ, α̇, ξ, ξ', N, lift, moment)."""
+        sec, nsec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
+        h, alpha, h_dot, alpha_rate, xi, xi_dot, N, lift, moment = np.asarray(v, dtype=float).T
+        js, point, vector, wrench = (np.zeros(len(sec), dtype=d) for d in self._dtypes)
+        consts = (self._js_const, self._phase_const, self._wing_const, self._wing_const)
+        for a, const in zip((js, point, vector, wrench), consts, strict=True):
+            a["enc"], a["sec"], a["nsec"], a["const"] = ENCAPSULATION, sec, nsec, const
+        js["pos"] = np.column_stack([h, alpha])
+        js["vel"] = np.column_stack([h_dot, alpha_rate])
+        js["eff"] = np.column_stack([-lift, moment])
+        js["n_vel"] = js["n_eff"] = 2
+        point["v"] = np.column_stack([xi, xi_dot, N])
+        vector["v"][:, 2] = N
+        wrench["v"][:, 2], wrench["v"][:, 4] = lift, -moment
+        return js, point, vector, wrench
+
+    @property
+    def _dtypes(self) -> tuple[np.dtype, ...]:
+        """Packed dtypes of the four messages, field for field the ``struct`` formats above."""
+
+        def head(const: bytes) -> list:
+            return [("enc", "V4"), ("sec", "<i4"), ("nsec", "<u4"), ("const", f"V{len(const)}")]
+
+        f8 = "<f8"
+        js = head(self._js_const) + [("pos", f8, (2,)), ("n_vel", "<u4"), ("pad1", "V4"),
+                                     ("vel", f8, (2,)), ("n_eff", "<u4"), ("pad2", "V4"),
+                                     ("eff", f8, (2,))]  # fmt: skip
+        return (
+            np.dtype(js),
+            np.dtype(head(self._phase_const) + [("v", f8, (3,))]),
+            np.dtype(head(self._wing_const) + [("v", f8, (3,))]),
+            np.dtype(head(self._wing_const) + [("v", f8, (6,))]),
+        )
+
+
+def cdr_string(text: str) -> bytes:
+    """A serialized std_msgs/String as the live nodes' publishers send it: CDR_LE, the length
+    with the NUL, the UTF-8 bytes, the NUL, zeros to a multiple of 4 bytes."""
+    data = text.encode() + b"\0"
+    out = ENCAPSULATION + _U32.pack(len(data)) + data
+    return out + bytes(-len(out) % 4)
 
 
 def read_string(data: bytes) -> bytes:

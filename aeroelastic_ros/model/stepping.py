@@ -161,6 +161,59 @@ class Stepper:
         self.tau = tb
         return self.x
 
+    def run(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` nominal steps at once: the states after each (n, n_x) and the outputs there
+        (n, n_out), bit for bit those of ``n`` calls of :meth:`advance` and :meth:`outputs`.
+
+        The same floating-point operations in the same order: one matrix-vector product
+        ``Φ x`` per step (plus the block's forcing row while loads act), then the outputs row
+        by row as one product each (a stacked ``matmul``: the BLAS routine a single state
+        gets, not the matrix product of the whole history, whose rounding differs). What is
+        saved is Python's per-call overhead; a cubic-stiffness model steps with :meth:`advance`.
+        """
+        m = self.model
+        U = np.zeros((n, 2))
+        if m.wing.nonlinear:
+            X, Y = np.empty((n, m.n)), np.empty((n, m.C.shape[0]))
+            for k in range(n):
+                X[k] = self.advance()
+                Y[k] = self.outputs()
+            return X, Y
+        Phi, h, k = self.disc.Phi, self.h, 0
+        B = np.empty((n + 1, m.n))  # B[0] = x now, B[k + 1] = x after step k
+        B[0] = self.x
+        while k < n and self.loads:  # advance()'s forcing-block branch, and input()
+            f = self._next_forcing()
+            self.x = B[k + 1] = Phi @ self.x + f
+            self.tau = self._tau_next
+            U[k] = self._block[1][self._block[2]]
+            k += 1
+        if k < n:  # no load: advance()'s plain branch, x = Φ x, τ = τ + h, u = 0
+            self._block = None
+            rows, dot, tau = list(B[k:]), Phi.dot, self.tau  # Φ.dot: Φ @ x's gemv, fewer calls
+            for x, out in zip(rows[:-1], rows[1:], strict=True):
+                dot(x, out=out)
+            for _ in range(n - k):
+                tau = tau + h
+            self.x, self.tau = B[n].copy(), tau
+        X = B[1:]
+        Y = np.matmul(X[:, None, :], m.C.T)[:, 0] + np.matmul(U[:, None, :], m.D.T)[:, 0] + m.y0
+        return X, Y
+
+    def save(self) -> tuple:
+        """The integration state (x, τ, loads, forcing block), for :meth:`restore`."""
+        block = None if self._block is None else list(self._block)
+        tau_next = self.__dict__.get("_tau_next")
+        return self.x.copy(), self.tau, list(self.loads.loads), block, tau_next
+
+    def restore(self, saved: tuple) -> None:
+        """Back to a :meth:`save`d state (same model)."""
+        x, self.tau, loads, block, tau_next = saved
+        self.x, self.loads = x.copy(), LoadSet(loads)
+        self._block = None if block is None else list(block)
+        if tau_next is not None:
+            self._tau_next = tau_next
+
     def step_foh(self, u0, u1) -> np.ndarray:
         """One nominal step with u linear from u0 to u1 (first-order hold, linear model only)."""
         u0 = np.asarray(u0, dtype=float)
