@@ -1,0 +1,120 @@
+"""The offline flight against a live recording of the same flight, byte for byte.
+
+The real ``simulator`` (rate_factor 5), ``pulse_injector`` and ``recorder`` run over DDS on
+config/default.yaml with one schedule of every kind of event (the traveling gust is refused
+while the sharp gust acts); then ``fly`` flies the same config and schedule, with the live
+injector's id prefix, to the live bag's last sample. Both bags are read with ``mcap`` and decoded
+with ``mcap_ros2`` (neither is the house's reader or writer). Every telemetry message the live
+bag holds must be in the offline bag with the same header stamp and the same bytes, and so must
+the config, the events and their feedback; the channels must carry the same schemas, type
+hashes and offered QoS. The live recorder may lose samples on a loaded machine (issue 14): the
+comparison covers those it kept, and the test asks for samples after the last event starts, so
+that every event's load is in what is compared.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from test_offline import DEFAULT, ROWS, schedule_file
+
+from aeroelastic_ros import launcher, topics
+from aeroelastic_ros.offline import fly, load_setup
+
+RATE = 5.0
+TELEMETRY = ["/" + t for t in topics.TELEMETRY]
+
+
+def read(folder: Path) -> dict:
+    """{"channels": {topic: (schema name, schema bytes, metadata)}, topic: {stamp|i: bytes}}."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (path,) = folder.glob("*.mcap")
+    out: dict = {"channels": {}}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        for ch in summary.channels.values():
+            s = summary.schemas[ch.schema_id]
+            out["channels"][ch.topic] = (s.name, s.data, dict(ch.metadata))
+        for _, ch, msg, decoded in reader.iter_decoded_messages(log_time_order=False):
+            got = out.setdefault(ch.topic, {})
+            if ch.topic in TELEMETRY:
+                st = decoded.header.stamp
+                got[st.sec * 1_000_000_000 + st.nanosec] = msg.data
+            else:
+                got[len(got)] = msg.data
+    return out
+
+
+def live_run(tmp: Path, sched: Path, env: dict) -> tuple[Path, str]:
+    """Record the live flight; (the bag, the injector's id prefix)."""
+    env = launcher.child_env(env)
+    procs, logs = {}, {}
+
+    def start(name, extra):
+        logs[name] = open(tmp / f"{name}.log", "w")
+        procs[name] = subprocess.Popen(launcher.command(name, DEFAULT, extra), env=env,
+                                       stdout=logs[name], stderr=subprocess.STDOUT)  # fmt: skip
+
+    bag = tmp / "live"
+    try:
+        start("recorder", ["-p", f"output:={bag}"])
+        start("pulse_injector", ["--params-file", str(sched)])
+        start("simulator", ["-p", f"simulator:rate_factor:={RATE}",
+                            *launcher.hold_args(["pulse_injector", "recorder"], 60.0)])  # fmt: skip
+        log = tmp / "pulse_injector.log"
+        end = time.monotonic() + 120
+        while log.read_text().count("]: sent ") < len(ROWS) and time.monotonic() < end:
+            time.sleep(0.1)
+        tails = "\n".join((tmp / f"{n}.log").read_text()[-1500:] for n in procs)
+        assert log.read_text().count("]: sent ") == len(ROWS), tails
+        time.sleep(2.0)  # about another 10 s of sim time
+    finally:
+        for name in ("simulator", "pulse_injector", "recorder"):  # the recorder drains last
+            p = procs.get(name)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        for f in logs.values():
+            f.close()
+    assert {n: p.returncode for n, p in procs.items()} == dict.fromkeys(procs, 0)
+    prefix = re.search(r"ids (inj-[0-9a-f]{6}-)NNNN", log.read_text()).group(1)
+    return bag, prefix
+
+
+def test_an_offline_bag_is_the_live_recording_byte_for_byte(tmp_path, ros_env):
+    sched = schedule_file(tmp_path / "schedule.yaml", send_ahead_s=1.0)
+    bag, prefix = live_run(tmp_path, sched, ros_env)
+    live = read(bag)
+    last = max(max(live[t]) for t in TELEMETRY)
+    setup = load_setup(str(DEFAULT), str(sched))
+    fly(setup, last / 1e9, str(tmp_path / "offline"), prefix=prefix)
+    off = read(tmp_path / "offline")
+
+    for topic in TELEMETRY:
+        kept = live[topic]
+        assert kept and set(kept) <= set(off[topic]), topic
+        differ = sorted(s for s in kept if kept[s] != off[topic][s])
+        assert not differ, (topic, len(differ), differ[:5])
+    for topic in TELEMETRY:  # compared while the pulses act, and after all loads are in
+        kept = sorted(live[topic])
+        assert any(0.3e9 < s < 1.6e9 for s in kept), (topic, "nothing kept during the pulses")
+        assert sum(s > 1.7e9 for s in kept) > 100, (topic, "too little kept after the events")
+    assert live["/wing/config"] == off["/wing/config"]
+    for topic in ("/wing/events", "/wing/event_feedback"):
+        assert live.get(topic), f"no {topic} in the live bag"
+        assert set(live[topic].values()) <= set(off[topic].values()), topic
+    for topic, channel in live["channels"].items():
+        if topic in off["channels"]:
+            assert channel == off["channels"][topic], topic
+    assert set(off["channels"]) - set(live["channels"]) <= {"/clock"}  # the recorder skips it
