@@ -15,7 +15,7 @@ import sys
 import time
 from datetime import UTC, datetime
 
-GROUPS = ("integrator", "flutter", "nodes")
+GROUPS = ("integrator", "flutter", "nodes", "offline")
 
 
 def _machine() -> dict:
@@ -57,6 +57,10 @@ def run(smoke: bool, only) -> dict:
         from . import nodes
 
         out["nodes"] = nodes.run(smoke)
+    if "offline" in only:
+        from . import offline
+
+        out["offline"] = offline.run(smoke)
     return out
 
 
@@ -84,8 +88,8 @@ def table(res: dict) -> str:
             f"k {1e3 * f['k_s']:.0f} ms "
             f"| p-k / state space {f['pk_s'] / f['statespace_s']:.1f}× |"
         )
-    for line in res.get("nodes", {}).get("table", []):
-        rows.append(line)
+    for group in ("nodes", "offline"):
+        rows += res.get(group, {}).get("table", [])
     return "\n".join(rows)
 
 

@@ -18,13 +18,14 @@ RESULT = os.path.join(ROOT, "bench", "results", "smoke.json")
 def test_smoke_run_writes_every_group():
     if os.path.exists(RESULT):
         os.remove(RESULT)
-    cmd = [os.path.join(ROOT, "bench", "run"), "--smoke", "--only", "integrator,flutter,nodes"]
+    groups = "integrator,flutter,nodes,offline"
+    cmd = [os.path.join(ROOT, "bench", "run"), "--smoke", "--only", groups]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     with open(RESULT) as f:
         res = json.load(f)
     assert res["smoke"] is True
-    assert {"machine", "integrator", "flutter", "nodes", "table", "wall_s"} <= set(res)
+    assert {"machine", "integrator", "flutter", "nodes", "offline", "table", "wall_s"} <= set(res)
     nodes = res["nodes"]
     keys = {"simulator", "timer", "faster", "recorder", "bare", "memory", "writers", "ratios"}
     assert keys <= set(nodes)
@@ -57,3 +58,11 @@ def test_smoke_run_writes_every_group():
     rows = nodes["table"]
     assert len(rows) == 6 and all(r.startswith("| ") and r.count(" | ") == 3 for r in rows)
     assert all(r in res["table"] and r in p.stdout for r in rows)
+
+    off = res["offline"]
+    for f in (off["flight"], off["sharp"]):
+        assert f["sim_s"] == 20.0 and f["messages"] > 4 * 20_000 and f["bag_bytes"] > 0
+    assert off["flight"]["events"]["accepted"] == 2 and off["live"]["runs"]
+    assert math.isfinite(off["ratio_vs_live"]) or off["live"]["best"] == 0
+    (row,) = off["table"]
+    assert row.count(" | ") == 3 and row in res["table"] and row in p.stdout
