@@ -71,10 +71,9 @@ def table(res: dict) -> list[str]:
         f"{last['lost']} lost")  # fmt: skip
     return [
         f"| offline flight, {f['sim_s']:.0f} s at 1 kHz, {f['events']['sent']} events, into a bag "
-        "folder "
-        f"(goal ≥ 200×, 600 s in ≤ 3 s) | {f['real_time_factor']:.0f}× real time: {f['wall_s']:.2f} s wall, "
-        f"{f['cpu_s']:.2f} s CPU, {f['messages']:,} messages, {f['bag_bytes'] / 1e6:.0f} MB; "
-        f"with a sharp-edged gust acting throughout {s['real_time_factor']:.0f}× | live "
-        f"simulator + recorder: {live['best']:g}× lossless{tail} | "
-        f"{res['ratio_vs_live']:.0f}× live |"
+        f"folder (goal ≥ 200×, 600 s in ≤ 3 s) | {f['real_time_factor']:.0f}× real time: "
+        f"{f['wall_s']:.2f} s wall, {f['cpu_s']:.2f} s CPU, {f['messages']:,} messages, "
+        f"{f['bag_bytes'] / 1e6:.0f} MB; with a sharp-edged gust acting throughout "
+        f"{s['real_time_factor']:.0f}× | live simulator + recorder: {live['best']:g}× "
+        f"lossless{tail} | {res['ratio_vs_live']:.0f}× live |"
     ]
