@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import os
 import pty
+import signal
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -366,3 +368,22 @@ def test_monitor_judges_the_flight_and_reports_like_the_node(tmp_path):
                 if s.name.endswith("phase space")]  # fmt: skip
     assert "stable focus" in verdicts and verdicts[-1] == "quiet"  # the decay, then rest
     assert {s.level for s in statuses} == {b"\x00"}  # OK throughout
+
+
+def test_ctrl_c_finishes_the_bag_so_far(flight, tmp_path):
+    from aeroelastic_ros.bag.reader import Bag
+
+    cmd = [str(BIN / "aeroelastic-ros"), "fly", str(DEFAULT), "--schedule", str(flight["schedule"]),
+           "--duration", "600", "--bag", str(tmp_path / "b")]  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    mcap = tmp_path / "b" / "b_0.mcap"
+    while not (mcap.exists() and mcap.stat().st_size > 200_000) and time.monotonic() < deadline:
+        time.sleep(0.02)  # until the first chunks are written: it is flying
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130 and "Traceback" not in err, err
+    bag = Bag(str(tmp_path / "b"))
+    n = bag.message_counts()["/wing/phase"]
+    assert not bag.note() and 0 < n < 600_001 and (tmp_path / "b" / "metadata.yaml").exists()
+    assert [len(list(bag.messages([t]))) for t in ("/wing/phase",)] == [n]

@@ -102,7 +102,7 @@ class BulkWriter:
 
     def add_channel(self, topic: str, type_name: str, offered_qos: list) -> int:
         """A channel of ``type_name`` with the publishers' offered QoS; its id."""
-        if self.counts:
+        if any(self._seq.values()):
             raise RuntimeError("BulkWriter: every channel is added before the first message")
         name, text, metadata = channel_metadata(type_name, offered_qos)
         out = b""
@@ -126,7 +126,6 @@ class BulkWriter:
     def _sequence(self, channel: int, n: int) -> np.ndarray:
         first = self._seq[channel] + 1
         self._seq[channel] += n
-        self.counts[channel] += n
         return np.arange(first, first + n, dtype=np.uint32)
 
     def add(self, channel: int, log_time: int, data: bytes, publish_time: int | None = None):
@@ -171,8 +170,9 @@ class BulkWriter:
         base = self._size
         self._pieces.append(data)
         self._size += len(data)
-        for ch, (logs, offsets) in index.items():
+        for ch, (logs, offsets) in index.items():  # counted once in a chunk (Ctrl-C safe)
             self._index[ch].append((logs, offsets + base))
+            self.counts[ch] += len(logs)
             self._span = _widen(self._span, int(logs.min()), int(logs.max()))
         if self._size >= self.chunk_size:
             self.end_chunk()
