@@ -126,16 +126,20 @@ class Stepper:
 
     BLOCK = 256  # nominal steps whose load forcing is formed at once (vectorised)
 
+    def _new_block(self) -> None:
+        """Drop the finished loads and form the forcing of the next BLOCK steps from now."""
+        self.loads.drop_finished(self.tau)
+        tau = self.tau + np.arange(self.BLOCK + 1) * self.h
+        F, U = np.zeros((self.BLOCK, self.model.n)), np.zeros((self.BLOCK + 1, 2))
+        for ld in self.loads.loads:
+            _add_forcing(F, U, ld, self.disc, self.model, tau, self.h)
+        self._block = [F, U, 0, tau]
+
     def _next_forcing(self) -> np.ndarray:
         """The zero-state load response over the next nominal step, from a block formed by the
         same vectorised code as the batch API (so per-step and batch agree exactly)."""
         if self._block is None or self._block[2] >= self.BLOCK:
-            self.loads.drop_finished(self.tau)
-            tau = self.tau + np.arange(self.BLOCK + 1) * self.h
-            F, U = np.zeros((self.BLOCK, self.model.n)), np.zeros((self.BLOCK + 1, 2))
-            for ld in self.loads.loads:
-                _add_forcing(F, U, ld, self.disc, self.model, tau, self.h)
-            self._block = [F, U, 0, tau]
+            self._new_block()
         F, _, i, tau = self._block
         self._block[2] = i + 1
         self._tau_next = tau[i + 1]
@@ -182,15 +186,24 @@ class Stepper:
         Phi, h, k = self.disc.Phi, self.h, 0
         B = np.empty((n + 1, m.n))  # B[0] = x now, B[k + 1] = x after step k
         B[0] = self.x
-        while k < n and self.loads:  # advance()'s forcing-block branch, and input()
-            f = self._next_forcing()
-            self.x = B[k + 1] = Phi @ self.x + f
-            self.tau = self._tau_next
-            U[k] = self._block[1][self._block[2]]
-            k += 1
+        dot = Phi.dot  # Φ.dot(x): the gemv of Φ @ x, with less overhead per call
+        while k < n and self.loads:  # advance()'s forcing-block branch: x = Φ x + F[i]
+            if self._block is None or self._block[2] >= self.BLOCK:
+                self._new_block()
+            F, Ub, i, taus = self._block
+            j = min(self.BLOCK - i, n - k) if self.loads else 1  # none left: one step, as advance()
+            rows = list(B[k : k + j + 1])
+            for x, f, out in zip(rows[:-1], F[i : i + j], rows[1:], strict=True):
+                dot(x, out=out)
+                out += f
+            U[k : k + j] = Ub[i + 1 : i + j + 1]  # input() after each step
+            self._block[2] = i + j
+            self.tau = self._tau_next = taus[i + j]
+            self.x = B[k + j].copy()
+            k += j
         if k < n:  # no load: advance()'s plain branch, x = Φ x, τ = τ + h, u = 0
             self._block = None
-            rows, dot, tau = list(B[k:]), Phi.dot, self.tau  # Φ.dot: Φ @ x's gemv, fewer calls
+            rows, tau = list(B[k:]), self.tau
             for x, out in zip(rows[:-1], rows[1:], strict=True):
                 dot(x, out=out)
             for _ in range(n - k):
