@@ -4,6 +4,8 @@ rosbag2 stores ``YAML::Dump`` of a sequence of QoS maps (metadata version 9: pol
 string names, durations as ``{sec, nsec}``). :func:`profiles_to_yaml` emits the same block YAML.
 """
 
+import copy
+
 import yaml
 from rclpy.duration import Duration, Infinite
 from rclpy.qos import (
@@ -55,17 +57,10 @@ def as_discovered(profile: QoSProfile) -> QoSProfile:
     recorder writes as ``offered_qos_profiles``: reliability and durability kept, history
     unknown and depth 0 (discovery carries neither), liveliness automatic, durations infinite
     (Fast DDS, Jazzy). The offline flight writes its channels' metadata with it."""
-    return QoSProfile(
-        history=HistoryPolicy.UNKNOWN,
-        depth=0,
-        reliability=profile.reliability,
-        durability=profile.durability,
-        deadline=Infinite,
-        lifespan=Infinite,
-        liveliness=LivelinessPolicy.AUTOMATIC,
-        liveliness_lease_duration=Infinite,
-        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions,
-    )
+    seen = copy.copy(profile)
+    seen.history, seen.depth, seen.liveliness = HistoryPolicy.UNKNOWN, 0, LivelinessPolicy.AUTOMATIC
+    seen.deadline = seen.lifespan = seen.liveliness_lease_duration = Infinite
+    return seen
 
 
 def _policy(enum, value, default):
