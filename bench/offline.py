@@ -77,3 +77,23 @@ def table(res: dict) -> list[str]:
         f"{s['real_time_factor']:.0f}× | live simulator + recorder: {live['best']:g}× "
         f"lossless{tail} | {res['ratio_vs_live']:.0f}× live |"
     ]
+
+
+def main(argv=None) -> int:
+    """``python -m bench.offline [--repeat N] [--sharp]``: the flight alone, N times."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m bench.offline", description=main.__doc__)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--sharp", action="store_true", help="the sharp-edged gust throughout")
+    a = p.parse_args(argv)
+    for i in range(a.repeat):
+        with tempfile.TemporaryDirectory(prefix="bench_offline_") as d:
+            f = flight(Path(d), 600.0, a.sharp)
+        print(f"run {i + 1}: {f['wall_s']:.2f} s wall, {f['cpu_s']:.2f} s CPU, "
+              f"{f['real_time_factor']:.0f}x real time", flush=True)  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
