@@ -60,6 +60,11 @@ _SIM_KEYS = ("dt", "t0", "clock_period_s", "publish_clock", "amplitude_limit_xi"
 _CLOCK = np.dtype([("enc", "V4"), ("sec", "<i4"), ("nsec", "<u4")])
 
 
+def _clock(out: np.ndarray, stamps: np.ndarray) -> None:
+    """rosgraph_msgs/Clock payloads of ``stamps`` (ns), written into ``out``."""
+    out["enc"], (out["sec"], out["nsec"]) = ENCAPSULATION, np.divmod(stamps, 10**9)
+
+
 @dataclass(frozen=True)
 class FlightSetup:
     """What a flight needs: the wing, the simulator's settings and the injector's plan."""
@@ -170,16 +175,17 @@ class _Flight:
 
     def samples(self, stamps: np.ndarray, y: np.ndarray, first_k: int) -> None:
         """Write a block of samples (k = first_k ...) and the /clock among them."""
-        rows = self.core.cdr.rows(stamps, y[:, list(TELEMETRY_OUTPUTS)])
-        self.out.add_rows([self.ch[t] for t in topics.TELEMETRY], stamps, list(rows))
+        cdr, v = self.core.cdr, y[:, list(TELEMETRY_OUTPUTS)]
+        rows = self.out.add_rows([self.ch[t] for t in topics.TELEMETRY], stamps, cdr.dtypes,
+                                 lambda views: cdr.rows(stamps, v, out=views))  # fmt: skip
         if self.monitor:
-            self.monitor.on_phase(stamps, rows[1])
+            self.monitor.on_phase(stamps, np.ascontiguousarray(rows[1]))
         if self.clock_every:
             k = first_k + np.arange(stamps.size)
             at = stamps[k % self.clock_every == 0]
-            clock = np.zeros(at.size, dtype=_CLOCK)
-            clock["enc"], (clock["sec"], clock["nsec"]) = ENCAPSULATION, np.divmod(at, 10**9)
-            self.out.add_rows([self.ch[topics.CLOCK]], at, [clock])
+            self.out.add_rows(
+                [self.ch[topics.CLOCK]], at, [_CLOCK], lambda views: _clock(views[0], at)
+            )
 
     def dispatch(self, ns: int) -> None:
         """What the live injector does on hearing ``/clock`` = ns, and the simulator's answer."""

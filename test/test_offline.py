@@ -387,3 +387,62 @@ def test_ctrl_c_finishes_the_bag_so_far(flight, tmp_path):
     n = bag.message_counts()["/wing/phase"]
     assert not bag.note() and 0 < n < 600_001 and (tmp_path / "b" / "metadata.yaml").exists()
     assert [len(list(bag.messages([t]))) for t in ("/wing/phase",)] == [n]
+
+
+def test_bulk_writer_writes_the_bag_that_bagwriter_writes(tmp_path):
+    """The same messages through BulkWriter (numpy-formed records, small chunks) and through the
+    recorder's BagWriter (mcap's Writer, one message at a time): the same messages with their
+    times, sequence numbers and bytes, the same channels and metadata.yaml (names aside)."""
+    from mcap.reader import make_reader
+
+    from aeroelastic_ros.bag.bulk import BulkWriter
+    from aeroelastic_ros.bag.writer import BagWriter
+    from aeroelastic_ros.offline import TYPES
+
+    cdr, n = TelemetryCDR(), 5000
+    stamps = np.arange(n, dtype=np.int64) * 1_000_000
+    v = np.random.default_rng(5).normal(size=(n, 9))
+    rows = cdr.rows(stamps, v)
+    names = [*topics.TELEMETRY, topics.EVENTS]
+    bulk, ref = (
+        BulkWriter(str(tmp_path / "bulk"), chunk_size=100_000),
+        BagWriter(str(tmp_path / "ref")),
+    )
+    ch = [bulk.add_channel("/" + t, TYPES[t], []) for t in names]
+    cr = [ref.add_channel("/" + t, TYPES[t], []) for t in names]
+    event = cdr_string('{"x": 1}')
+
+    def fill(views, a, b):
+        for view, r in zip(views, rows, strict=True):
+            view[:] = r[a:b]
+
+    bulk.add_rows(ch[:4], stamps[:3000], cdr.dtypes, lambda views: fill(views, 0, 3000))
+    bulk.add(ch[4], 2_999_000_000, event)
+    bulk.add_rows(ch[:4], stamps[3000:], cdr.dtypes, lambda views: fill(views, 3000, n))
+    bulk.close()
+    for i in range(n):
+        for j in range(4):
+            ref.write(cr[j], rows[j][i].tobytes(), int(stamps[i]), int(stamps[i]))
+        if i == 2999:
+            ref.write(cr[4], event, 2_999_000_000, 2_999_000_000)
+    assert ref.close()
+
+    def content(name):
+        with open(tmp_path / name / f"{name}_0.mcap", "rb") as f:
+            r = make_reader(f, validate_crcs=True)
+            s = r.get_summary()
+            msgs = sorted((ch.topic, m.log_time, m.publish_time, m.sequence, m.data)
+                          for _, ch, m in r.iter_messages())  # fmt: skip
+            chans = sorted(
+                (c.topic, s.schemas[c.schema_id].name, s.schemas[c.schema_id].data,
+                 tuple(sorted(c.metadata.items())))
+                for c in s.channels.values()
+            )  # fmt: skip
+            return msgs, chans, s.statistics.message_count, len(s.chunk_indexes)
+
+    (mb, cb, nb, kb), (mr, cr_, nr, kr) = content("bulk"), content("ref")
+    assert mb == mr and cb == cr_ and nb == nr == 4 * n + 1 and kb > kr
+    meta = [
+        (tmp_path / b / "metadata.yaml").read_text().replace(f"{b}_0", "X") for b in ("bulk", "ref")
+    ]
+    assert meta[0] == meta[1]

@@ -135,27 +135,26 @@ class BulkWriter:
         rec = _MESSAGE.pack(Opcode.MESSAGE, _HEAD + len(data), channel, seq, log_time, pub)
         self._piece(rec + data, {channel: (np.array([log_time]), np.zeros(1, np.int64))})
 
-    def add_rows(self, channels: list[int], log_times: np.ndarray, payloads: list[np.ndarray]):
+    def add_rows(self, channels: list[int], log_times: np.ndarray, dtypes: list[np.dtype],
+                 fill) -> list[np.ndarray]:  # fmt: skip
         """Row i: one message on each of ``channels``, all logged (and published) at
-        ``log_times[i]``, with the bytes of row i of the matching ``payloads`` array (structured
-        or (n, size) uint8: every message of a channel has the same size here)."""
+        ``log_times[i]``; the payloads of channel j have the fixed-size structured dtype
+        ``dtypes[j]``. ``fill(views)`` writes them in place into the zeroed records (``views[j]``:
+        channel j's payloads, a strided view); the views are returned."""
         log_times = np.asarray(log_times, dtype=np.int64)
         n = log_times.size
-        if n == 0:
-            return
         fields = []
-        for j, p in enumerate(payloads):
-            size = p.dtype.itemsize * (p.shape[1] if p.ndim > 1 else 1)
+        for j, d in enumerate(dtypes):
             fields += [(f"op{j}", "u1"), (f"len{j}", "<u8"), (f"ch{j}", "<u2"),
                        (f"seq{j}", "<u4"), (f"log{j}", "<u8"), (f"pub{j}", "<u8"),
-                       (f"data{j}", f"V{size}")]  # fmt: skip
-        rows = np.empty(n, dtype=np.dtype(fields))
-        for j, (ch, p) in enumerate(zip(channels, payloads, strict=True)):
-            size = rows.dtype[f"data{j}"].itemsize
-            rows[f"op{j}"], rows[f"len{j}"], rows[f"ch{j}"] = Opcode.MESSAGE, _HEAD + size, ch
+                       (f"data{j}", d)]  # fmt: skip
+        rows = np.zeros(n, dtype=np.dtype(fields))
+        for j, (ch, d) in enumerate(zip(channels, dtypes, strict=True)):
+            rows[f"op{j}"], rows[f"len{j}"], rows[f"ch{j}"] = Opcode.MESSAGE, _HEAD + d.itemsize, ch
             rows[f"seq{j}"] = self._sequence(ch, n)
             rows[f"log{j}"] = rows[f"pub{j}"] = log_times
-            rows[f"data{j}"] = np.ascontiguousarray(p).view(f"V{size}").reshape(n)
+        views = [rows[f"data{j}"] for j in range(len(dtypes))]
+        fill(views)
         width = rows.dtype.itemsize
         starts = [rows.dtype.fields[f"op{j}"][1] for j in range(len(channels))]
         per = max(1, self.chunk_size // width)
@@ -165,6 +164,7 @@ class BulkWriter:
             logs = log_times[a : a + per]
             index = {ch: (logs, at + s) for ch, s in zip(channels, starts, strict=True)}
             self._piece(part.view(np.uint8).data, index)  # no copy: the array is kept
+        return views
 
     def _piece(self, data: bytes, index: dict) -> None:
         base = self._size

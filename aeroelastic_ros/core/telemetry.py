@@ -74,13 +74,16 @@ class TelemetryCDR:
             self._wrench.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, lift, 0.0, -moment, 0.0),
         )  # fmt: skip
 
-    def rows(self, stamps_ns: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The same four messages for many samples at once: structured arrays whose row i is
-        byte for byte :meth:`pack` of sample i. ``v`` holds :meth:`pack`'s nine values as
-        columns (h, α, ḣ, α̇, ξ, ξ', N, lift, moment)."""
+    def rows(self, stamps_ns: np.ndarray, v: np.ndarray, out=None) -> tuple[np.ndarray, ...]:
+        """The same four messages for many samples at once: structured arrays (of
+        :attr:`dtypes`) whose row i is byte for byte :meth:`pack` of sample i. ``v`` holds
+        :meth:`pack`'s nine values as columns (h, α, ḣ, α̇, ξ, ξ', N, lift, moment); ``out``:
+        four zeroed arrays to fill in place (e.g. views into a bag's records)."""
         sec, nsec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
         h, alpha, h_dot, alpha_rate, xi, xi_dot, N, lift, moment = np.asarray(v, dtype=float).T
-        js, point, vector, wrench = (np.zeros(len(sec), dtype=d) for d in self._dtypes)
+        if out is None:
+            out = [np.zeros(len(sec), dtype=d) for d in self.dtypes]
+        js, point, vector, wrench = out
         consts = (self._js_const, self._phase_const, self._wing_const, self._wing_const)
         for a, const in zip((js, point, vector, wrench), consts, strict=True):
             a["enc"], a["sec"], a["nsec"], a["const"] = ENCAPSULATION, sec, nsec, const
@@ -94,7 +97,7 @@ class TelemetryCDR:
         return js, point, vector, wrench
 
     @property
-    def _dtypes(self) -> tuple[np.dtype, ...]:
+    def dtypes(self) -> tuple[np.dtype, ...]:
         """Packed dtypes of the four messages, field for field the ``struct`` formats above."""
 
         def head(const: bytes) -> list:
