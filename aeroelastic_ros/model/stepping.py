@@ -194,7 +194,7 @@ class Stepper:
             j = min(self.BLOCK - i, n - k) if self.loads else 1  # none left: one step, as advance()
             rows = list(B[k : k + j + 1])
             for x, f, out in zip(rows[:-1], F[i : i + j], rows[1:], strict=True):
-                dot(x, out=out)
+                dot(x, out)
                 out += f
             U[k : k + j] = Ub[i + 1 : i + j + 1]  # input() after each step
             self._block[2] = i + j
@@ -205,7 +205,7 @@ class Stepper:
             self._block = None
             rows, tau = list(B[k:]), self.tau
             for x, out in zip(rows[:-1], rows[1:], strict=True):
-                dot(x, out=out)
+                dot(x, out)
             for _ in range(n - k):
                 tau = tau + h
             self.x, self.tau = B[n].copy(), tau
