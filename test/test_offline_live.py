@@ -3,7 +3,12 @@
 The real ``simulator`` (rate_factor 5), ``pulse_injector`` and ``recorder`` run over DDS on
 config/default.yaml with one schedule of every kind of event (the traveling gust is refused
 while the sharp gust acts); then ``fly`` flies the same config and schedule, with the live
-injector's id prefix, to the live bag's last sample. Both bags are read with ``mcap`` and decoded
+injector's id prefix, to the live bag's last sample. The events start from t = 5.3 s and leave
+5 s ahead (1 s of wall time): after the hold, so that the recorder has subscribed to
+``wing/events`` (events are volatile), and early enough that an injector short of CPU on a
+loaded machine still sends them in time (one sent too late is refused, and the live flight is
+then another flight: the injector's timing, tested in test_pulse_injector and
+test_injector_core, not what this test compares). Both bags are read with ``mcap`` and decoded
 with ``mcap_ros2`` (neither is the house's reader or writer). Every telemetry message the live
 bag holds must be in the offline bag with the same header stamp and the same bytes, and so must
 the config, the events and their feedback; the channels must carry the same schemas, type
@@ -26,6 +31,7 @@ from aeroelastic_ros import launcher, topics
 from aeroelastic_ros.offline import fly, load_setup
 
 RATE = 5.0
+SHIFT = 5.3  # s: the schedule of test_offline, later
 TELEMETRY = ["/" + t for t in topics.TELEMETRY]
 
 
@@ -74,7 +80,7 @@ def live_run(tmp: Path, sched: Path, env: dict) -> tuple[Path, str]:
             time.sleep(0.1)
         tails = "\n".join((tmp / f"{n}.log").read_text()[-1500:] for n in procs)
         assert log.read_text().count("]: sent ") == len(ROWS), tails
-        time.sleep(2.0)  # about another 10 s of sim time
+        time.sleep(3.0)  # about another 15 s of sim time
     finally:
         for name in ("simulator", "pulse_injector", "recorder"):  # the recorder drains last
             p = procs.get(name)
@@ -93,7 +99,8 @@ def live_run(tmp: Path, sched: Path, env: dict) -> tuple[Path, str]:
 
 
 def test_an_offline_bag_is_the_live_recording_byte_for_byte(tmp_path, ros_env):
-    sched = schedule_file(tmp_path / "schedule.yaml", send_ahead_s=1.0)
+    rows = [(kind, t + SHIFT, *rest) for kind, t, *rest in ROWS]
+    sched = schedule_file(tmp_path / "schedule.yaml", rows=rows, send_ahead_s=5.0)
     bag, prefix = live_run(tmp_path, sched, ros_env)
     live = read(bag)
     last = max(max(live[t]) for t in TELEMETRY)
@@ -108,8 +115,8 @@ def test_an_offline_bag_is_the_live_recording_byte_for_byte(tmp_path, ros_env):
         assert not differ, (topic, len(differ), differ[:5])
     for topic in TELEMETRY:  # compared while the pulses act, and after all loads are in
         kept = sorted(live[topic])
-        assert any(0.3e9 < s < 1.6e9 for s in kept), (topic, "nothing kept during the pulses")
-        assert sum(s > 1.7e9 for s in kept) > 100, (topic, "too little kept after the events")
+        assert any(0.3e9 < s - SHIFT * 1e9 < 1.6e9 for s in kept), (topic, "none in the pulses")
+        assert sum(s > (1.7 + SHIFT) * 1e9 for s in kept) > 100, (topic, "few after the events")
     assert live["/wing/config"] == off["/wing/config"]
     for topic in ("/wing/events", "/wing/event_feedback"):
         assert live.get(topic), f"no {topic} in the live bag"

@@ -342,7 +342,7 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     def get(name):
         fut = pc.get_parameters([name])
         assert wait_for(fut.done)
-        values = fut.result().values  # empty for a declared but uninitialized parameter
+        values = fut.result().values
         return parameter_value_to_python(values[0]) if values else None
 
     bad = [
@@ -358,7 +358,7 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     row = _schedule(("blast", 3.0, 500.0, 15.0, 1.0))
     (res,) = set_([Parameter(k, value=v) for k, v in row.items()], atomic=True)
     assert not res.successful and "schedule_amplitude[0]" in res.reason
-    assert get("schedule_kind") is None  # still the empty schedule of the parameter file
+    assert get("schedule_kind") == []  # still the empty schedule of the parameter file
 
     # A good set is taken: a new scheduled event at 3.0 s, sent at 2.75 s.
     n_before = len(probe.received())
