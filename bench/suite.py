@@ -15,7 +15,7 @@ import sys
 import time
 from datetime import UTC, datetime
 
-GROUPS = ("integrator", "flutter", "map", "startup", "nodes")
+GROUPS = ("integrator", "flutter", "map", "startup", "nodes", "offline")
 DEFAULT = ("integrator", "flutter", "map", "startup")  # the model only: no ROS
 
 
@@ -65,6 +65,10 @@ def run(smoke: bool, only) -> dict:
         from . import nodes
 
         out["nodes"] = nodes.run(smoke)
+    if "offline" in only:
+        from . import offline
+
+        out["offline"] = offline.run(smoke)
     return out
 
 
@@ -95,8 +99,8 @@ def table(res: dict) -> str:
     from .maps import rows as map_rows
 
     rows += map_rows(res)
-    for line in res.get("nodes", {}).get("table", []):
-        rows.append(line)
+    for group in ("nodes", "offline"):
+        rows += res.get(group, {}).get("table", [])
     return "\n".join(rows)
 
 

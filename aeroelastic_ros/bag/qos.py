@@ -4,6 +4,8 @@ rosbag2 stores ``YAML::Dump`` of a sequence of QoS maps (metadata version 9: pol
 string names, durations as ``{sec, nsec}``). :func:`profiles_to_yaml` emits the same block YAML.
 """
 
+import copy
+
 import yaml
 from rclpy.duration import Duration, Infinite
 from rclpy.qos import (
@@ -50,6 +52,17 @@ def profiles_to_yaml(profiles: list[QoSProfile]) -> str:
     if not profiles:
         return "[]"
     return "\n".join(line for qos in profiles for line in profile_to_lines(qos))
+
+
+def as_discovered(profile: QoSProfile) -> QoSProfile:
+    """A publisher's profile as subscribers learn it from DDS discovery, which is what the
+    recorder writes as ``offered_qos_profiles``: reliability and durability kept, history
+    unknown and depth 0 (discovery carries neither), liveliness automatic, durations infinite
+    (Fast DDS, Jazzy). The offline flight writes its channels' metadata with it."""
+    seen = copy.copy(profile)
+    seen.history, seen.depth, seen.liveliness = HistoryPolicy.UNKNOWN, 0, LivelinessPolicy.AUTOMATIC
+    seen.deadline = seen.lifespan = seen.liveliness_lease_duration = Infinite
+    return seen
 
 
 def _policy(enum, value, default):
