@@ -29,7 +29,10 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 TICK = os.sysconf("SC_CLK_TCK")
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
-BARE = "import rclpy, rclpy.node; rclpy.init(); n = rclpy.node.Node('bare'); rclpy.spin(n)"
+BARE = (
+    "import rclpy, rclpy.node; rclpy.init(); n = rclpy.node.Node('bare')\n"
+    "try:\n    rclpy.spin(n)\nexcept KeyboardInterrupt:\n    pass"
+)
 
 
 def _stat(pid: int) -> tuple[str, int, float] | None:

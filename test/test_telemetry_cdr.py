@@ -7,6 +7,7 @@ deserializer (the exact message back) and over real DDS (a raw publish arrives a
 
 from __future__ import annotations
 
+import math
 import time
 
 import pytest
@@ -23,8 +24,11 @@ from aeroelastic_ros.core.telemetry import (
     StampCounter,
     TelemetryCDR,
     read_joint_state,
+    read_joint_states,
     read_point_stamped,
+    read_points,
     read_stamp,
+    read_stamps,
 )
 from aeroelastic_ros.nodes import qos
 from aeroelastic_ros.nodes.messages import telemetry_messages
@@ -145,3 +149,41 @@ def test_raw_publish_arrives_as_the_message(ctx):
     assert [got[t] for t in topics] == [[m] for m in msgs]
     ex.shutdown()
     node.destroy_node()
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    rows=st.lists(st.tuples(st.integers(0, 10**6), st.lists(values, min_size=9, max_size=9)),
+                  min_size=1, max_size=40),
+    foreign=st.lists(st.text(ROS_CHARS, max_size=5), max_size=3),
+)  # fmt: skip
+def test_batch_readers_equal_the_one_by_one_readers(rows, foreign):
+    """read_points / read_joint_states / read_stamps / StampCounter.add_many give what the
+    per-message readers give, for the simulator's fixed layout and for a batch mixed with a
+    foreign publisher's (other frame id and joint names: the one-by-one fallback)."""
+    batches = [[CDR.pack(ms // 1000, (ms % 1000) * 10**6, *v) for ms, v in rows]]
+    js, ph, _, _ = telemetry_messages(Time(sec=1, nanosec=2), *rows[0][1])
+    ph.header.frame_id, js.name = "other", foreign
+    js.position = js.velocity = js.effort = [float(i) for i in range(len(foreign))]
+    batches.append([*batches[0][:2], (serialize_message(js), serialize_message(ph))])
+    for batch in batches:
+        b_js, b_ph = [b[0] for b in batch], [b[1] for b in batch]
+        t, v = read_points(b_ph)
+        ref = [read_point_stamped(b) for b in b_ph]
+        assert t.tolist() == [r[0] for r in ref] and v.tolist() == [list(r[1:]) for r in ref]
+        assert read_stamps(b_js).tolist() == t.tolist()
+        t2, alpha, eff = read_joint_states(b_js)
+        for k, b in enumerate(b_js):
+            _, names, pos, _, e = read_joint_state(b)
+            ip = names.index("pitch") if "pitch" in names else 1
+            ih = names.index("plunge") if "plunge" in names else 0
+            want = pos[ip] if len(pos) > ip else math.nan
+            assert alpha[k] == want or (math.isnan(want) and math.isnan(alpha[k]))
+            if len(e) > max(ih, ip):
+                assert eff[k].tolist() == [e[ih], e[ip]]
+        one, many = StampCounter(1_000_000), StampCounter(1_000_000)
+        for s in t.tolist():
+            one.add(s)
+        many.add_many(t[: len(t) // 2])
+        many.add_many(t[len(t) // 2 :])
+        assert one.as_dict() == many.as_dict()

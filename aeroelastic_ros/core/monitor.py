@@ -25,7 +25,7 @@ from ..contracts import EventError, WingConfig, parse_config, parse_event, parse
 from ..model.params import Spec
 from ..model.phase_space import MonitorParams, PhaseSpaceMonitor
 from .sweep_tracker import DecayWindow, SweepTracker
-from .telemetry import StampCounter, read_joint_state, read_point_stamped
+from .telemetry import StampCounter, read_joint_states, read_points
 
 __all__ = ["MONITOR_SPECS", "NODE_SPECS", "MonitorCore", "monitor_params"]
 
@@ -202,11 +202,8 @@ class MonitorCore:
         monitor's state at each change of verdict, a decay window completed or None)."""
         if not batch:
             return [], [], None
-        rows = [read_point_stamped(b) for b in batch]
-        t = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
-        for s in t.tolist():
-            self.phase.add(s)
-        v = np.array([r[1:] for r in rows], dtype=float)
+        t, v = read_points(batch)
+        self.phase.add_many(t)
         new = t >= self.t_config_ns
         self.counts["dropped_old_samples"] += int(t.size - new.sum())
         t, v = t[new], v[new]
@@ -232,15 +229,10 @@ class MonitorCore:
         """Serialized JointState samples: α (the joint named "pitch", else the second)."""
         if not batch:
             return
-        ts, al = [], []
-        for b in batch:
-            stamp, names, pos, _, _ = read_joint_state(b)
-            i = names.index("pitch") if "pitch" in names else 1
-            self.alpha.add(stamp)
-            if len(pos) > i and math.isfinite(pos[i]):
-                ts.append(stamp)
-                al.append(pos[i])
-        t, a = np.array(ts, dtype=np.int64), np.array(al, dtype=float)
+        t, a, _ = read_joint_states(batch)
+        self.alpha.add_many(t)
+        ok = np.isfinite(a)
+        t, a = t[ok], a[ok]
         self._ring_alpha.push(t, a[:, None])
         if self.tracker.window is not None and t.size:
             self.tracker.window.add_batch(t, a, alpha=True)

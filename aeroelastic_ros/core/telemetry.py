@@ -23,8 +23,11 @@ __all__ = [
     "StampCounter",
     "TelemetryCDR",
     "read_joint_state",
+    "read_joint_states",
+    "read_points",
     "read_point_stamped",
     "read_stamp",
+    "read_stamps",
     "read_string",
 ]
 
@@ -160,6 +163,101 @@ def _doubles(data: bytes, off: int) -> tuple[tuple, int]:
     return struct.unpack_from(f"<{n}d", data, off), off + 8 * n
 
 
+def _same_layout(batch: list[bytes], prefix_end: int) -> np.ndarray | None:
+    """The batch as an (n, length) byte matrix if every message has the first one's length and
+    its bytes up to ``prefix_end`` but for the stamp (one publisher's fixed layout), else None."""
+    n, length = len(batch), len(batch[0])
+    if any(len(b) != length for b in batch):
+        return None
+    m = np.frombuffer(b"".join(batch), dtype=np.uint8).reshape(n, length)
+    head = np.concatenate([m[:, :4], m[:, 12:prefix_end]], axis=1)
+    return m if (head == head[0]).all() else None
+
+
+def _column(m: np.ndarray, off: int, dtype: str, count: int = 1) -> np.ndarray:
+    size = np.dtype(dtype).itemsize * count
+    col = np.ascontiguousarray(m[:, off : off + size]).view(dtype)
+    return col if count > 1 else col.ravel()
+
+
+def _stamps(m: np.ndarray) -> np.ndarray:
+    return _column(m, 4, "<i4").astype(np.int64) * 1_000_000_000 + _column(m, 8, "<u4")
+
+
+def read_stamps(batch: list[bytes]) -> np.ndarray:
+    """The header stamps (ns, int64) of many serialized stamped messages."""
+    if batch and all(len(b) == len(batch[0]) for b in batch):
+        m = np.frombuffer(b"".join(batch), dtype=np.uint8).reshape(len(batch), -1)
+        return _stamps(m)
+    return np.array([read_stamp(b) for b in batch], dtype=np.int64)
+
+
+def read_points(batch: list[bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """Many serialized PointStamped / Vector3Stamped at once: (stamps ns int64, (n, 3) x y z),
+    read at fixed offsets when they share a layout (the simulator's), else one by one."""
+    if not batch:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+    off = _align8(_after_string(batch[0], 12))
+    m = _same_layout(batch, off)
+    if m is None:
+        rows = [read_point_stamped(b) for b in batch]
+        return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1:] for r in rows])
+    return _stamps(m), _column(m, off, "<f8", 3)
+
+
+def read_joint_states(batch: list[bytes], i_plunge: int = 0, i_pitch: int = 1):
+    """Many serialized JointStates at once: (stamps ns, α = position[pitch], effort (n, 2) as
+    [plunge, pitch]), the joints found by name in the first message (``i_*`` if unnamed); at
+    fixed offsets when they share a layout (the simulator's), else one by one. Messages without
+    those joints give NaN."""
+    empty = np.zeros(0)
+    if not batch:
+        return np.zeros(0, dtype=np.int64), empty, np.zeros((0, 2))
+    _, names, pos, _, eff = read_joint_state(batch[0])
+    ip = names.index("pitch") if "pitch" in names else i_pitch
+    ih = names.index("plunge") if "plunge" in names else i_plunge
+    n_joints = len(pos)
+    fixed = len(eff) == n_joints and n_joints > max(ip, ih)
+    names_end, seqs = _joint_offsets(batch[0])
+    m = _same_layout(batch, names_end) if fixed else None
+    if m is not None:  # and the same number of positions, velocities and efforts in each
+        counts = np.column_stack([_column(m, c, "<u4") for c, _ in seqs])
+        m = m if (counts == counts[0]).all() else None
+    if m is None:
+        t, a, e = [], [], []
+        for b in batch:
+            stamp, nm, p, _, ef = read_joint_state(b)
+            jp = nm.index("pitch") if "pitch" in nm else i_pitch
+            jh = nm.index("plunge") if "plunge" in nm else i_plunge
+            t.append(stamp)
+            a.append(p[jp] if len(p) > jp else np.nan)
+            e.append([ef[jh], ef[jp]] if len(ef) > max(jh, jp) else [np.nan, np.nan])
+        return np.array(t, dtype=np.int64), np.array(a, dtype=float), np.array(e, dtype=float)
+    (_, p_off), _, (_, e_off) = seqs
+    P = _column(m, p_off, "<f8", n_joints).reshape(-1, n_joints)
+    E = _column(m, e_off, "<f8", n_joints).reshape(-1, n_joints)
+    return _stamps(m), P[:, ip].copy(), np.column_stack([E[:, ih], E[:, ip]])
+
+
+def _joint_offsets(data: bytes) -> tuple[int, list[tuple[int, int]]]:
+    """(end of the names, [(offset of the count, offset of the doubles)] of position, velocity
+    and effort) of a serialized JointState."""
+    off = _after_string(data, 12)
+    off += (-(off - 4)) % 4
+    (count,) = _U32.unpack_from(data, off)
+    off += 4
+    for _ in range(count):
+        off = _after_string(data, off)
+    names_end, seqs = off, []
+    for _ in range(3):  # position, velocity, effort
+        off += (-(off - 4)) % 4
+        (n,) = _U32.unpack_from(data, off)
+        start = _align8(off + 4) if n else off + 4
+        seqs.append((off, start))
+        off = start + 8 * n
+    return names_end, seqs
+
+
 def read_joint_state(data: bytes) -> tuple[int, tuple[str, ...], tuple, tuple, tuple]:
     """(stamp ns, names, positions, velocities, efforts) of a serialized JointState."""
     sec, nsec = _STAMP.unpack_from(data, 4)
@@ -218,6 +316,23 @@ class StampCounter:
     def lost_fraction(self) -> float:
         total = self.received + self.missing
         return self.missing / total if total else 0.0
+
+    def add_many(self, stamps_ns: np.ndarray) -> None:
+        """Count many stamps in order, as :meth:`add` one after the other would."""
+        t = np.asarray(stamps_ns, dtype=np.int64)
+        if t.size == 0:
+            return
+        prev = np.concatenate([[t[0] if self.last_ns is None else self.last_ns], t[:-1]])
+        d = t - prev
+        if self.last_ns is None:
+            d = d[1:]
+        self.received += int(t.size)
+        self.repeated += int(np.count_nonzero(d == 0))
+        self.restarts += int(np.count_nonzero(d < 0))
+        if self.dt_ns:
+            pos = d[d > 0]
+            self.missing += int(np.maximum((pos + self.dt_ns // 2) // self.dt_ns - 1, 0).sum())
+        self.last_ns = int(t[-1])
 
     def as_dict(self, prefix: str = "") -> dict[str, int]:
         return {

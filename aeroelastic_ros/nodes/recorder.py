@@ -31,7 +31,7 @@ from ..core.recording import (
     SUBSCRIPTION_DEPTH,
     resolve_output,
 )
-from ..core.telemetry import StampCounter, read_stamp, read_string
+from ..core.telemetry import StampCounter, read_stamps, read_string
 from . import qos, runner
 from .base import AeroNode
 
@@ -130,8 +130,7 @@ class Recorder(AeroNode):
             self.received += len(taken)
             count = self.counters.get(topic)
             if count is not None:
-                for data, _ in taken:
-                    count.add(read_stamp(data))
+                count.add_many(read_stamps([data for data, _ in taken]))
             if topic == self._config_topic:
                 self._on_config(taken[-1][0])
             got += [(info["source_timestamp"], info["received_timestamp"], channel, data)

@@ -19,7 +19,6 @@ import os
 import sys
 import time
 
-import numpy as np
 import rerun as rr
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, Vector3Stamped
@@ -28,7 +27,7 @@ from std_msgs.msg import String
 
 from ..contracts import parse_config
 from ..core.bridge import NODE_SPECS, default_rrd, has_display
-from ..core.telemetry import StampCounter, read_joint_state, read_point_stamped
+from ..core.telemetry import StampCounter, read_joint_states, read_points
 from ..viz.blueprint import make_blueprint
 from ..viz.collector import Collector
 from ..viz.sinks import close_sink, open_sink
@@ -91,32 +90,16 @@ class RerunBridge(AeroNode):
         return on_message
 
     def _take_joint(self) -> None:
-        rows = [read_joint_state(b) for b in self.take(self.joint_sub)]
-        if not rows:
-            return
-        count = self.counters[qos.JOINT_STATES]
-        t, a, lift, moment = [], [], [], []
-        for stamp, names, pos, _, eff in rows:
-            count.add(stamp)
-            ip = names.index("pitch") if "pitch" in names else 1
-            ih = names.index("plunge") if "plunge" in names else 0
-            if len(pos) > ip:
-                t.append(stamp * 1e-9)
-                a.append(pos[ip])
-                ok = len(eff) > max(ih, ip)
-                lift.append(-eff[ih] if ok else np.nan)
-                moment.append(eff[ip] if ok else np.nan)
-        self.collector.add_joint_arrays(np.array(t), np.array(a), np.array(lift), np.array(moment))
+        t, alpha, effort = read_joint_states(self.take(self.joint_sub))
+        if t.size:
+            self.counters[qos.JOINT_STATES].add_many(t)
+            self.collector.add_joint_arrays(t * 1e-9, alpha, -effort[:, 0], effort[:, 1])
 
     def _take_phase(self) -> None:
-        rows = [read_point_stamped(b) for b in self.take(self.phase_sub)]
-        if not rows:
-            return
-        a = np.array(rows, dtype=float)
-        count = self.counters[qos.PHASE]
-        for stamp, *_ in rows:
-            count.add(stamp)
-        self.collector.add_phase_arrays(a[:, 0] * 1e-9, a[:, 1], a[:, 2], a[:, 3])
+        t, v = read_points(self.take(self.phase_sub))
+        if t.size:
+            self.counters[qos.PHASE].add_many(t)
+            self.collector.add_phase_arrays(t * 1e-9, v[:, 0], v[:, 1], v[:, 2])
 
     def flush(self) -> None:
         """Take the queued telemetry and log everything gathered."""
