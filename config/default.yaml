@@ -1,5 +1,9 @@
-# The embedded default of the main job: the Goland wing (see goland.yaml) with every node's
-# parameters. Start nodes with: <node> --ros-args --params-file config/default.yaml
+# The main job's parameters. '/**' states the embedded default wing, the one every node flies
+# when started with no wing parameters (aeroelastic_ros/model/params.py EMBEDDED: the Goland wing
+# of goland.yaml at 100 m/s; test/test_defaults.py checks the two are equal). The node sections
+# are written '/**/<node>:' so that they reach the node in any namespace; a value there that is
+# not the node's own default is the main job's choice, marked 'main job'.
+# Start nodes with: <node> --ros-args --params-file config/default.yaml
 /**:
   ros__parameters:
     semispan_m: 6.096
@@ -19,37 +23,39 @@
     damping_pitch: 0.0
     reduction: modal
     station: 1.0
-simulator:
+    cubic_plunge: 0.0
+    cubic_pitch: 0.0
+/**/simulator:
   ros__parameters:
     dt: 0.001                     # s, integration and publishing step
     rate_factor: 1.0              # sim seconds per wall second; 0 = free-run as fast as possible
     publish_clock: true
-    clock_period_s: 0.01          # /clock every 10 ms of sim time
+    clock_period_s: 0.01          # main job: /clock every 10 ms of sim time (default 0.1)
     amplitude_limit_xi: 2.0       # |ξ| = |h|/b at which integration stops (past flutter)
     amplitude_limit_alpha: 0.5    # |α|, rad
     max_event_lead_s: 3600.0      # events further ahead than this are refused
     max_events_per_s: 20.0        # token-bucket rate limit on incoming events
-pulse_injector:
+/**/pulse_injector:
   ros__parameters:
-    schedule_kind: ["blast"]
+    schedule_kind: ["blast"]       # main job: one blast at 2 s (default: none)
     schedule_t_start: [2.0]
     schedule_amplitude: [0.02]
     schedule_tau_p: [15.0]
     schedule_tau_w: [1.0]
     period_s: 0.0                 # 0: no periodic events
     periodic_kind: "blast"
-    periodic_amplitude: 0.02
+    periodic_amplitude: 0.02      # main job (default 1.0)
     periodic_tau_p: 15.0
     periodic_tau_w: 1.0
     demand_kind: "blast"
-    demand_amplitude: 0.02
+    demand_amplitude: 0.02        # main job (default 1.0)
     demand_tau_p: 15.0
     demand_tau_w: 1.0
     demand_lead_s: 0.05           # on-demand events start this far ahead of the sim clock
     send_ahead_s: 1.0             # scheduled/periodic events are sent this long before they start
-flutter_monitor:
+/**/flutter_monitor:
   ros__parameters: {}
-recorder:
+/**/recorder:
   ros__parameters: {}
-rerun_bridge:
+/**/rerun_bridge:
   ros__parameters: {}

@@ -54,6 +54,7 @@ class Spec:
     choices: tuple = ()
     default: Any = None  # None: required in a config file
     forms: tuple = ("section", "dimensional")
+    embedded: Any = None  # its value in the embedded default wing, where that differs
 
     def range_text(self) -> str:
         if self.kind == "choice":
@@ -133,28 +134,31 @@ SPECS: dict[str, Spec] = {
              "rad/s", 0, 1e5, True, default=50.0, forms=_S),
         # --- dimensional cantilever --------------------------------------------------------
         Spec("semispan_m", "float", "semispan l along the elastic axis", "m", 0, 1e3, True,
-             forms=_D),
+             forms=_D, embedded=6.096),
         Spec("chord_m", "float", "chord normal to the elastic axis (b = c/2)", "m", 0, 1e3, True,
-             forms=_D),
+             forms=_D, embedded=1.8288),
         Spec("elastic_axis_chord", "float", "elastic axis from the leading edge / chord",
-             "-", 0, 1, True, True, forms=_D),
+             "-", 0, 1, True, True, forms=_D, embedded=0.33),
         Spec("cg_chord", "float", "centre of gravity from the leading edge / chord", "-", 0, 1,
-             forms=_D),
-        Spec("mass_per_length", "float", "m, mass per unit span", "kg/m", 0, 1e6, True, forms=_D),
+             forms=_D, embedded=0.43),
+        Spec("mass_per_length", "float", "m, mass per unit span", "kg/m", 0, 1e6, True, forms=_D,
+             embedded=35.71),
         Spec("inertia_per_length", "float", "I_α, pitch inertia per span about the elastic axis",
-             "kg·m", 0, 1e6, True, forms=_D),
-        Spec("EI", "float", "bending stiffness", "N·m²", 0, 1e13, True, forms=_D),
-        Spec("GJ", "float", "torsional stiffness", "N·m²", 0, 1e13, True, forms=_D),
+             "kg·m", 0, 1e6, True, forms=_D, embedded=8.64),
+        Spec("EI", "float", "bending stiffness", "N·m²", 0, 1e13, True, forms=_D,
+             embedded=9.77e6),
+        Spec("GJ", "float", "torsional stiffness", "N·m²", 0, 1e13, True, forms=_D,
+             embedded=0.987e6),
         Spec("speed_m_s", "float", "freestream speed U∞ (U = U∞ cos Λ)", "m/s", 0, 1e4, True,
-             forms=_D),
+             forms=_D, embedded=100.0),
         # --- both forms -------------------------------------------------------------------
         Spec("air_density", "float", "air density ρ", "kg/m³", 0, 100, True, default=1.225,
              forms=_B),
         Spec("sweep_deg", "float", "sweep angle Λ of the elastic axis, aft positive", "deg",
-             -90, 90, True, True, forms=_B),
+             -90, 90, True, True, forms=_B, embedded=0.0),
         Spec("lift_slope", "lift_slope",
              "C_Lα,n: '2pi' (plain strip), 'helmbold' (Eq. 31) or a value", "1/rad",
-             default="helmbold", forms=_B),
+             default="helmbold", forms=_B, embedded="2pi"),
         Spec("camber_tracer", "int", "δ_r, 1 keeps the camber terms (Eqs. 13c, 15), 0 drops them",
              "-", 0, 1, default=1, forms=_B),
         Spec("damping_plunge", "float", "ζ_h, structural damping ratio in plunge", "-", 0, 1,
@@ -162,7 +166,7 @@ SPECS: dict[str, Spec] = {
         Spec("damping_pitch", "float", "ζ_α, structural damping ratio in pitch", "-", 0, 1,
              False, True, default=0.0, forms=_B),
         Spec("reduction", "choice", "'section' (loads at the station) or 'modal' (Galerkin)",
-             choices=("section", "modal"), default=None, forms=_B),
+             choices=("section", "modal"), default=None, forms=_B, embedded="modal"),
         Spec("cubic_plunge", "float", "β_ξ: plunge stiffness (ω̄/V)² ξ (1 + β_ξ ξ²), 0 = linear",
              "-", -1e6, 1e6, default=0.0, forms=_B),
         Spec("cubic_pitch", "float", "β_α: pitch stiffness α/V² (1 + β_α α²), 0 = linear",
@@ -180,8 +184,19 @@ _ONLY = {
 }
 
 
+STRUCTURE = tuple(sorted(_ONLY["dimensional"] - {"speed_m_s"}))
+"""The keys that make a dimensional wing one's own: none given, the embedded wing is used."""
+EMBEDDED = {
+    n: s.default if s.embedded is None else s.embedded
+    for n, s in SPECS.items()
+    if "dimensional" in s.forms
+}
+"""The embedded default wing: the Goland wing of config/goland.yaml at U∞ = 100 m/s, modal,
+C = 2π (config/default.yaml states it); a node started without wing parameters flies it."""
+
+
 def form_of(values: dict) -> str:
-    """'dimensional' when any dimensional-only key is given, else 'section'."""
+    """'section' when any section-only key is given, else 'dimensional' (also for none)."""
     dim = [k for k in values if k in _ONLY["dimensional"]]
     sec = [k for k in values if k in _ONLY["section"]]
     if dim and sec:
@@ -189,7 +204,17 @@ def form_of(values: dict) -> str:
             f"parameters mix the section form ({', '.join(sorted(sec))}) and the dimensional "
             f"form ({', '.join(sorted(dim))}): give one form only"
         )
-    return "dimensional" if dim else "section"
+    return "section" if sec else "dimensional"
+
+
+def _missing(names: list[str], form: str) -> ValueError:
+    """One line naming every missing parameter, with its meaning and unit."""
+    each = ", ".join(f"'{n}' ({SPECS[n].description}, {SPECS[n].unit})" for n in names)
+    text = f"missing parameter{'s' if len(names) > 1 else ''} {each}"
+    if form == "dimensional":
+        text += " (a wing of your own needs them; with none of its structure given, e.g. no "
+        text += "semispan_m or GJ, the embedded Goland wing is used)"
+    return ValueError(text)
 
 
 @dataclass(frozen=True)
@@ -264,14 +289,21 @@ def lift_slope(choice, AR: float, sweep: float) -> float:
 
 
 def make_wing(values: dict) -> Wing:
-    """Validate user values (either form), fill defaults, derive the dimensionless wing."""
+    """Validate user values (either form), fill defaults, derive the dimensionless wing.
+
+    Without any section-only key and any key of the dimensional :data:`STRUCTURE` the values
+    change the embedded wing (:data:`EMBEDDED`); otherwise they are a wing of one's own, and
+    every parameter without a default must be given (all missing ones named in one line)."""
     form = form_of(values)
+    if form == "dimensional" and not any(k in STRUCTURE for k in values):
+        values = {**EMBEDDED, **values}
     unknown = [k for k in values if k not in SPECS]
     if unknown:
         raise ValueError(
             f"unknown parameter '{unknown[0]}': allowed {', '.join(sorted(_FORM_KEYS[form]))}"
         )
     v: dict[str, Any] = {}
+    missing = []
     for name in sorted(_FORM_KEYS[form]):
         spec = SPECS[name]
         if name in values:
@@ -281,7 +313,9 @@ def make_wing(values: dict) -> Wing:
         elif spec.default is not None:
             v[name] = spec.default
         else:
-            raise ValueError(f"missing parameter '{name}' ({spec.description}, {spec.unit})")
+            missing.append(name)
+    if missing:
+        raise _missing(missing, form)
     sweep = math.radians(v["sweep_deg"])
     cos_l = math.cos(sweep)
     if form == "section":

@@ -46,15 +46,16 @@ def _leaves(params: dict, prefix: str = "") -> list[str]:
 
 def check_node_sections(path: str) -> None:
     """ConfigError (the nodes' message, FILE:LINE) for a key that a node would refuse in its own
-    section ('simulator:' or '/simulator:'; the alphabetically first, as the node picks it);
-    sections of other nodes are left alone, as rcl leaves them."""
+    section ('simulator:', '/simulator:', '/**/simulator:', '/left/simulator:'; the
+    alphabetically first, as the node picks it); sections of other nodes are left alone, as rcl
+    leaves them."""
     sections, _ = read_sections(path)
     for section, params in sections.items():
-        node = section[1:] if section.startswith("/") else section
+        node = section.rsplit("/", 1)[-1]
         if node not in NODE_KEYS:
             continue
         allowed = NODE_KEYS[node]
         bad = sorted(k for k in _leaves(params) if k not in {*allowed, *SPECS, *ROS_KEYS})
         if bad:
-            line = param_lines(path).get("/" + node, {}).get(bad[0], 1)
+            line = param_lines(path).get("/" + section.lstrip("/"), {}).get(bad[0], 1)
             raise ConfigError(refusal(bad[0], f" ({path}:{line})", node, allowed))

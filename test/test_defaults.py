@@ -1,0 +1,102 @@
+"""The embedded default wing lives in the parameter table; config/default.yaml only states it.
+
+A wing of one's own that leaves parameters out is refused in one line naming every one missing.
+"""
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from aeroelastic_ros.core import bridge, monitor, recording, simulation
+from aeroelastic_ros.model import make_wing
+from aeroelastic_ros.model.config import ConfigError, load_wing
+from aeroelastic_ros.model.flutter import flutter
+from aeroelastic_ros.model.params import EMBEDDED, SPECS, STRUCTURE
+from aeroelastic_ros.nodes import pulse_injector
+
+CONFIG = Path(__file__).resolve().parent.parent / "config"
+DEFAULT = yaml.safe_load((CONFIG / "default.yaml").read_text())
+NODE_DEFAULTS = {  # node -> {parameter: its default}, from each node's own table
+    "simulator": {k: s.default for k, s in simulation.NODE_SPECS.items()},
+    "pulse_injector": {**{k: v[0] for k, v in pulse_injector.SCALARS.items()},
+                       **{k: [] for k in pulse_injector.SCHEDULE_KEYS}},
+    "flutter_monitor": {k: s.default for k, s in {**monitor.MONITOR_SPECS,
+                                                  **monitor.NODE_SPECS}.items()},
+    "recorder": {k: s.default for k, s in recording.NODE_SPECS.items()},
+    "rerun_bridge": {k: s.default for k, s in bridge.NODE_SPECS.items()},
+}  # fmt: skip
+MAIN_JOB = {  # the main job's choices in default.yaml, each marked 'main job' there
+    ("simulator", "clock_period_s"), ("pulse_injector", "periodic_amplitude"),
+    ("pulse_injector", "demand_amplitude"), *(("pulse_injector", k)
+                                              for k in pulse_injector.SCHEDULE_KEYS),
+}  # fmt: skip
+
+
+def test_default_yaml_states_the_embedded_wing_exactly():
+    assert DEFAULT["/**"]["ros__parameters"] == EMBEDDED
+    assert load_wing(str(CONFIG / "default.yaml")) == make_wing({})
+
+
+def test_the_embedded_wing_is_goland_at_100_m_s():
+    wing, goland = make_wing({}), load_wing(str(CONFIG / "goland.yaml"))
+    assert wing.form == "dimensional" and wing.reduction == "modal"
+    assert wing.values["speed_m_s"] == 100.0 and wing.U_inf == pytest.approx(100.0, rel=1e-12)
+    assert wing == goland.replace(speed_m_s=100.0)
+    assert flutter(wing, "statespace").U_F_m_s == pytest.approx(137.21, abs=0.005)  # README
+
+
+def test_node_sections_state_defaults_or_marked_main_job_choices():
+    text = (CONFIG / "default.yaml").read_text().splitlines()
+    departures = set()
+    for node, table in NODE_DEFAULTS.items():
+        section = DEFAULT[f"/**/{node}"]["ros__parameters"]  # reaches the node in any namespace
+        for key, value in section.items():
+            assert key in table, (node, key)
+            if value != table[key]:
+                departures.add((node, key))
+    assert departures == MAIN_JOB
+    for node, key in MAIN_JOB - {("pulse_injector", k) for k in pulse_injector.SCHEDULE_KEYS[1:]}:
+        line = next(ln for ln in text if ln.strip().startswith(f"{key}:"))
+        assert "main job" in line, line
+
+
+def test_changes_on_the_embedded_wing_keep_its_structure():
+    wing = make_wing({"speed_m_s": 120.0, "sweep_deg": 10.0, "lift_slope": "helmbold"})
+    assert wing.values == {**EMBEDDED, "speed_m_s": 120.0, "sweep_deg": 10.0,
+                           "lift_slope": "helmbold"}  # fmt: skip
+
+
+def _all_named(msg: str, names) -> None:
+    assert "\n" not in msg
+    for n in names:
+        assert f"'{n}' ({SPECS[n].description}, {SPECS[n].unit})" in msg, (n, msg)
+
+
+def test_a_partial_section_wing_names_every_missing_parameter():
+    with pytest.raises(ValueError) as e:
+        make_wing({"mass_ratio": 10.0})
+    missing = ["aspect_ratio", "elastic_axis", "frequency_ratio", "radius_of_gyration", "speed",
+               "static_unbalance", "sweep_deg"]  # fmt: skip
+    assert str(e.value).startswith("missing parameters 'aspect_ratio'")
+    _all_named(str(e.value), missing)
+
+
+def test_a_partial_dimensional_wing_names_every_missing_parameter():
+    with pytest.raises(ValueError) as e:
+        make_wing({"EI": 1e6, "speed_m_s": 50.0})
+    missing = [k for k in STRUCTURE if k != "EI"] + ["sweep_deg"]
+    _all_named(str(e.value), missing)
+    assert "'speed_m_s'" not in str(e.value) and "embedded Goland wing" in str(e.value)
+
+
+def test_a_partial_file_is_refused_in_one_line_naming_every_missing_key(tmp_path):
+    lines = (CONFIG / "default.yaml").read_text().splitlines()
+    drop = ("chord_m:", "GJ:", "sweep_deg:")
+    path = tmp_path / "partial.yaml"
+    path.write_text("\n".join(ln for ln in lines if not ln.strip().startswith(drop)) + "\n")
+    with pytest.raises(ConfigError) as e:
+        load_wing(str(path))
+    msg = str(e.value)
+    assert msg.startswith(f"{path}: missing parameters "), msg
+    _all_named(msg, ["GJ", "chord_m", "sweep_deg"])
