@@ -1,25 +1,33 @@
-"""Start the package's nodes as child processes: ``aeroelastic-ros run CONFIG`` (no ROS launch).
+"""Start the package's nodes as child processes: ``aeroelastic-ros run [CONFIG]`` (no ROS launch).
 
-Each node runs its installed executable with ``--ros-args --params-file CONFIG`` (plus
-``-p use_sim_time:=true`` for all but the simulator). Output lines are prefixed with the node's
-name. Stopping sends SIGINT to each child, then SIGTERM, then SIGKILL after timeouts.
+The nodes, their parameters, namespace and remappings come from :mod:`.bringup`, as in
+``launch/demo.launch.py``, with the same arguments (``--namespace``, ``--viewer``,
+``--use-sim-time``, ``--rate-factor``). Each node runs its installed executable with
+``--ros-args --params-file CONFIG --params-file <its launch parameters>``. Output lines are
+prefixed with the node's name. Stopping sends SIGINT to each child, then SIGTERM, then SIGKILL
+after timeouts.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
-NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
+from . import bringup
+from .bringup import NODES, NodeLaunch
+
 FASTDDS_LOCALHOST = Path(__file__).with_name("fastdds_localhost.xml")  # UDP on 127.0.0.1 only
-OWN_CLOCK = {"simulator"}  # publishes /clock, so it runs on wall time
+OWN_CLOCK = {bringup.CLOCK_SOURCE}  # publishes /clock, so it runs on wall time
 CLEAN = {0, -signal.SIGINT, 128 + signal.SIGINT}  # a child that honoured SIGINT
 
 
@@ -43,33 +51,21 @@ def missing(name: str, bin_dir: Path | None = None) -> str | None:
     return None
 
 
-def command(name: str, config, extra_args=(), bin_dir: Path | None = None) -> list[str]:
-    """The command line of one node; ``extra_args`` is a list for every node or a dict of lists
-    by node name."""
-    cmd = [str(Path(bin_dir or default_bin_dir()) / name), "--ros-args"]
-    cmd += ["--params-file", str(Path(config).resolve())]
-    if name not in OWN_CLOCK:
-        cmd += ["-p", "use_sim_time:=true"]
+def command(name: str, config, extra_args=(), bin_dir: Path | None = None, *,
+            node: NodeLaunch | None = None, overrides=None) -> list[str]:  # fmt: skip
+    """The command line of one node: ``node`` (default: no namespace, sim time for all but the
+    simulator) with its parameters in the file ``overrides`` (else as ``-p``); ``extra_args``
+    is a list for every node or a dict of lists by node name."""
+    if node is None:
+        node = NodeLaunch(name, params={} if name in OWN_CLOCK else {"use_sim_time": True})
+    cmd = [str(Path(bin_dir or default_bin_dir()) / name)]
+    cmd += bringup.ros_args(node, str(config) if config else "", overrides)
     if isinstance(extra_args, dict):
         extra_args = extra_args.get(name, ())
     extra = list(extra_args or ())
     if extra:
         cmd += extra if extra[0] == "--ros-args" else ["--ros-args", *extra]
     return cmd
-
-
-def hold_args(followers, timeout: float) -> list[str]:
-    """Simulator arguments that hold sim time at t0 until the ``followers`` (node names) are on
-    /clock and every subscription they have to the simulator's topics is matched."""
-    names = ", ".join(f"'{n}'" for n in followers)
-    return [
-        "-p",
-        f"simulator:wait_for_clock_nodes:={len(followers)}",
-        "-p",
-        f"simulator:wait_for_nodes:=[{names}]",
-        "-p",
-        f"simulator:wait_for_clock_timeout_s:={float(timeout)}",
-    ]
 
 
 def child_env(env=None, domain: int | None = None) -> dict:
@@ -90,7 +86,9 @@ def child_env(env=None, domain: int | None = None) -> dict:
 class Launch:
     """Running children; :meth:`stop` ends them all, :meth:`alive` tells if all still run."""
 
-    def __init__(self, output=None):
+    def __init__(self, output=None, label: str = ""):
+        self.label = label  # the namespace, in front of every node's lines
+        self.tmp: str | None = None  # the nodes' launch parameters, removed by stop()
         self.procs: dict[str, subprocess.Popen] = {}
         self.skipped: dict[str, str] = {}
         self.escalated: dict[str, str] = {}  # name -> signal that finally stopped it
@@ -102,7 +100,7 @@ class Launch:
 
     def say(self, name: str, line: str):
         with self._lock:
-            self._out.write(f"[{name}] {line.rstrip()}\n")
+            self._out.write(f"[{self.label}{name}] {line.rstrip()}\n")
             self._out.flush()
 
     def _read(self, name: str, stream):
@@ -176,6 +174,8 @@ class Launch:
                 time.sleep(0.05)
         for t in self._readers:
             t.join(timeout=2.0)
+        if self.tmp:
+            shutil.rmtree(self.tmp, ignore_errors=True)
         failed = []
         for n, p in self.procs.items():
             rc = p.wait()
@@ -200,8 +200,10 @@ class Launch:
             self.stop()
 
 
-def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None) -> list[str]:
-    """Wait until the nodes ``names`` are on the ROS graph (or have exited); returns the absent.
+def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None,
+                  namespace: str = "") -> list[str]:  # fmt: skip
+    """Wait until the nodes ``names`` (in ``namespace``) are on the ROS graph (or have exited);
+    returns the absent.
 
     Uses a short-lived rclpy node in the children's domain (discovery range from this process's
     environment). Without rclpy nothing is waited for.
@@ -227,7 +229,7 @@ def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None)
         )
         end = time.monotonic() + timeout
         while True:
-            seen = set(node.get_node_names())
+            seen = {n for n, ns in node.get_node_names_and_namespaces() if ns == (namespace or "/")}
             absent = [n for n in names if n not in seen and launch.procs[n].poll() is None]
             if not absent or time.monotonic() > end or (cancel is not None and cancel.is_set()):
                 return absent
@@ -247,17 +249,21 @@ def start_nodes(
     domain: int | None = None,
     ready_timeout: float = 20.0,
     cancel: threading.Event | None = None,
+    options: bringup.Options | None = None,
 ) -> Launch:
     """Start each node that exists as a child process; those that do not are reported, skipped.
 
+    The nodes are :func:`bringup.plan`'s for ``options`` (namespace, viewer, sim time, rate;
+    default :class:`bringup.Options`) with ``config`` as the params file ('' or None: none).
     The sim-time nodes start first; the simulator (which starts the clock) only once they are on
-    the ROS graph, and it holds sim time at t0 until they all subscribe to ``/clock`` (each wait
+    the ROS graph, and it holds sim time at t0 until they all subscribe to its clock (each wait
     at most ``ready_timeout`` s; 0: all at once, no hold), so none misses the start.
     ``env`` is the base environment (default ``os.environ``); ``output`` a text stream for the
     prefixed lines (default stdout); ``bin_dir`` where the executables are (default the venv's);
     ``cancel`` an event that ends the wait early.
     """
-    launch = Launch(output)
+    opts = dataclasses.replace(options or bringup.Options(), config=str(config or ""))
+    launch = Launch(output, opts.namespace.strip("/") + "/" if opts.namespace else "")
     env = child_env(env, domain)
     todo = []
     for name in nodes:
@@ -267,20 +273,29 @@ def start_nodes(
             launch.say("launcher", f"{name}: skipped: {why}")
         else:
             todo.append(name)
-    followers = [n for n in todo if n not in OWN_CLOCK]
-    for name in followers:
-        launch._start(name, command(name, config, extra_args, bin_dir), env)
-    clocks = [n for n in todo if n in OWN_CLOCK]
+    plans = bringup.plan(opts, todo, ready_timeout)
+    launch.tmp = tempfile.mkdtemp(prefix="aeroelastic-launch-")
+
+    def start(node: NodeLaunch) -> None:
+        import yaml
+
+        path = Path(launch.tmp) / f"{node.name}.yaml"
+        path.write_text(yaml.safe_dump(bringup.params_document(node)))
+        launch._start(node.name, command(node.name, opts.config, extra_args, bin_dir, node=node,
+                                         overrides=path), env)  # fmt: skip
+
+    followers = [n for n in plans if n.name not in OWN_CLOCK]
+    for node in followers:
+        start(node)
+    clocks = [n for n in plans if n.name in OWN_CLOCK]
     if clocks and followers and ready_timeout > 0:
-        absent = wait_on_graph(launch, followers, env, ready_timeout, cancel)
+        names = [n.name for n in followers]
+        absent = wait_on_graph(launch, names, env, ready_timeout, cancel, opts.namespace)
         if absent:
             launch.say("launcher", f"not on the ROS graph yet: {', '.join(absent)}")
     if cancel is None or not cancel.is_set():
-        for name in clocks:
-            cmd = command(name, config, extra_args, bin_dir)
-            if followers and ready_timeout > 0:  # sim time waits until they all hear /clock
-                cmd += hold_args(followers, ready_timeout)
-            launch._start(name, cmd, env)
+        for node in clocks:
+            start(node)
     if launch.procs:
         launch.say("launcher", f"started {', '.join(launch.procs)}")
     return launch
@@ -291,7 +306,12 @@ def _parser() -> argparse.ArgumentParser:
         prog="aeroelastic-ros run",
         description="Start the nodes as separate processes; Ctrl-C stops them all.",
     )
-    p.add_argument("config", help="parameter file (e.g. config/default.yaml)")
+    p.add_argument("config", nargs="?", default=None,
+                   help="parameter file (default: the package's config/default.yaml; '' = none: "
+                   "every node on its own defaults, the embedded wing)")  # fmt: skip
+    for name in ("namespace", "viewer", "use_sim_time", "rate_factor"):  # as demo.launch.py's
+        default, text = bringup.ARGUMENTS[name]
+        p.add_argument(f"--{name.replace('_', '-')}", default=default, help=text)
     p.add_argument(
         "--nodes",
         default=",".join(NODES),
@@ -320,7 +340,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """``aeroelastic-ros run CONFIG [--nodes a,b] [--domain N] [--ros-args ...]`` (after run)."""
+    """``aeroelastic-ros run [CONFIG] [--namespace NS] [--viewer V] [--use-sim-time B]
+    [--rate-factor R] [--nodes a,b] [--domain N] [--ros-args ...]`` (after run)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = []
     if "--ros-args" in argv:
@@ -340,20 +361,16 @@ def main(argv=None) -> int:
             file=sys.stderr,
         )
         return 2
-    if Path(args.config).is_dir():
-        print(f"aeroelastic-ros run: error: {args.config}: is a directory, not a params file",
-              file=sys.stderr)  # fmt: skip
-        return 2
-    if not Path(args.config).is_file():
-        print(f"aeroelastic-ros run: error: config file {args.config} not found", file=sys.stderr)
-        return 2
     from .model.config import load_wing, read_sections
     from .nodes.keys import check_node_sections
 
     try:  # the file, its wing and the nodes' sections before any node starts: file:line, key
-        if read_sections(args.config)[0].get("/**"):
-            load_wing(args.config)
-        check_node_sections(args.config)
+        opts = bringup.options(args.config, args.namespace, args.viewer, args.use_sim_time,
+                               args.rate_factor)  # fmt: skip
+        if opts.config and read_sections(opts.config)[0].get("/**"):
+            load_wing(opts.config)
+        if opts.config:
+            check_node_sections(opts.config)
     except ValueError as e:
         print(f"aeroelastic-ros run: error: {e}", file=sys.stderr)
         return 2
@@ -390,13 +407,14 @@ def main(argv=None) -> int:
             handlers[sig] = signal.signal(sig, on_signal)
     try:
         launch = start_nodes(
-            args.config,
+            opts.config,
             nodes,
             extra,
             bin_dir=args.bin_dir,
             domain=args.domain,
             ready_timeout=args.ready_timeout,
             cancel=stop,
+            options=opts,
         )
         if not launch.procs:
             launch.say("launcher", "nothing to start")

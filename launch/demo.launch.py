@@ -1,48 +1,60 @@
-"""ROS 2 launch file: the five aeroelastic_ros nodes with the package's default parameters.
+"""ROS 2 launch file: the aeroelastic_ros nodes of one wing.
 
-    ros2 launch aeroelastic_ros demo.launch.py [config:=/path/to/params.yaml]
+    ros2 launch aeroelastic_ros demo.launch.py [config:=FILE] [namespace:=NS]
+        [viewer:=spawn|serve|save|none] [use_sim_time:=true|false] [rate_factor:=R]
 
-Without a ROS install, ``aeroelastic-ros run CONFIG`` does the same (aeroelastic_ros/launcher.py).
-The simulator publishes /clock; every other node follows it (use_sim_time).
+The nodes, their parameters, namespace and remappings come from aeroelastic_ros/bringup.py, as
+for ``aeroelastic-ros run`` (same arguments: ``--namespace``, ``--viewer``, ...). The simulator
+publishes the clock (``/clock``, or ``<namespace>/clock`` for a namespaced wing) and holds sim
+time at 0 until the other nodes are matched; they follow it (``use_sim_time``). A bad argument
+stops the launch with one line naming it.
 """
 
 import os
 
-from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from aeroelastic_ros import bringup
 from aeroelastic_ros.launcher import FASTDDS_LOCALHOST
 from launch import LaunchDescription
 
-NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
+
+def _nodes(context):
+    """The nodes of :func:`aeroelastic_ros.bringup.plan` for the launch arguments."""
+    opts = bringup.options(
+        **{name: LaunchConfiguration(name).perform(context) for name in bringup.ARGUMENTS}
+    )
+    config = [opts.config] if opts.config else []
+    return [
+        Node(
+            package="aeroelastic_ros",
+            executable=node.name,
+            name=node.name,
+            namespace=node.namespace or None,
+            output="screen",
+            emulate_tty=True,
+            parameters=[*config, node.params],
+            remappings=node.remaps,
+        )
+        for node in bringup.plan(opts)
+    ]
 
 
 def generate_launch_description():
-    default = os.path.join(get_package_share_directory("aeroelastic_ros"), "config", "default.yaml")
-    config = LaunchConfiguration("config")
     discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # this host only
     actions = [
-        DeclareLaunchArgument("config", default_value=default, description="parameter file"),
-        SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery),
+        DeclareLaunchArgument(
+            name,
+            default_value=bringup.default_config() if default is None else default,
+            description=text,
+        )
+        for name, (default, text) in bringup.ARGUMENTS.items()
     ]
+    actions.append(SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", discovery))
     if discovery == "LOCALHOST":  # Fast DDS's sockets on 127.0.0.1 too (docs/security.md)
         profile = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_LOCALHOST))
         actions.append(SetEnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE", profile))
-    for name in NODES:
-        if name == "simulator":  # sim time holds at 0 until the other nodes hear /clock
-            params = [config, {"wait_for_clock_nodes": len(NODES) - 1}]
-        else:
-            params = [config, {"use_sim_time": True}]
-        actions.append(
-            Node(
-                package="aeroelastic_ros",
-                executable=name,
-                name=name,
-                output="screen",
-                emulate_tty=True,
-                parameters=params,
-            )
-        )
+    actions.append(OpaqueFunction(function=_nodes))
     return LaunchDescription(actions)

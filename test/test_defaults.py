@@ -56,7 +56,7 @@ def test_node_sections_state_defaults_or_marked_main_job_choices():
             if value != table[key]:
                 departures.add((node, key))
     assert departures == MAIN_JOB
-    for node, key in MAIN_JOB - {("pulse_injector", k) for k in pulse_injector.SCHEDULE_KEYS[1:]}:
+    for _node, key in MAIN_JOB - {("pulse_injector", k) for k in pulse_injector.SCHEDULE_KEYS[1:]}:
         line = next(ln for ln in text if ln.strip().startswith(f"{key}:"))
         assert "main job" in line, line
 

@@ -23,6 +23,8 @@ FAKE = """#!{python}
 import os, signal, sys, time
 mode = {mode!r}
 print("argv", " ".join(sys.argv[1:]), flush=True)
+files = [b for a, b in zip(sys.argv, sys.argv[1:]) if a == "--params-file"][1:]
+print("launch params", *(open(f).read().replace(chr(10), " ") for f in files), flush=True)
 print("env", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"), os.environ.get("ROS_DOMAIN_ID"),
       flush=True)
 if mode == "fail":
@@ -113,11 +115,19 @@ def test_prefixed_output_environment_skip_and_clean_stop(tmp_path, cfg):
     assert not launch.alive() and launch.returncodes() == {"simulator": 0, "pulse_injector": 0}
     lines = text.splitlines()
     assert f"[launcher] recorder: skipped: executable {bin_dir / 'recorder'} not found" in lines
-    assert f"[simulator] argv --ros-args --params-file {cfg.resolve()} --ros-args -p a:=1" in lines
+    own = {n: str(Path(launch.tmp) / f"{n}.yaml") for n in launch.names}  # removed by stop()
+    for n in launch.names:
+        assert (
+            f"[{n}] argv --ros-args --params-file {cfg.resolve()} --params-file {own[n]} "
+            "--ros-args -p a:=1" in lines
+        ), lines
+    assert not Path(launch.tmp).exists()
+    # the launch's own parameters, in a section that names the node exactly (ready_timeout 0:
+    # no hold)
+    assert "[simulator] launch params /simulator:   ros__parameters: {}" in lines, lines
     assert (
-        f"[pulse_injector] argv --ros-args --params-file {cfg.resolve()} -p "
-        "use_sim_time:=true --ros-args -p a:=1"
-    ) in lines
+        "[pulse_injector] launch params /pulse_injector:   ros__parameters:     use_sim_time: true"
+    ) in lines, lines
     assert "[simulator] env LOCALHOST 42" in lines and "[pulse_injector] env LOCALHOST 42" in lines
     assert "[simulator] bye" in lines and "[pulse_injector] bye" in lines
 
@@ -202,7 +212,8 @@ def test_keep_going_leaves_the_others_running(tmp_path, cfg):
     p.send_signal(signal.SIGINT)
     rest, _ = p.communicate(timeout=30)
     lines += rest.splitlines()
-    assert p.returncode == 1 and "[simulator] bye" in lines, lines
+    # stopped by a signal: the shell's code for it (the recorder's failure is still reported)
+    assert p.returncode == 128 + signal.SIGINT and "[simulator] bye" in lines, lines
     assert "[launcher] failed: recorder (code 3)" in lines
 
 
@@ -218,7 +229,7 @@ def test_main_stops_all_children_cleanly_on_a_signal(tmp_path, cfg, sig):
     p.send_signal(sig)
     rest, _ = p.communicate(timeout=30)
     lines += rest.splitlines()
-    assert p.returncode == 0, lines
+    assert p.returncode == 128 + sig, lines  # every child clean; the shell's code for the signal
     for name in ("simulator", "pulse_injector", "rerun_bridge"):
         assert f"[{name}] bye" in lines
     assert sum("skipped" in x for x in lines) == 2  # flutter_monitor, recorder: not in bin
@@ -264,7 +275,7 @@ def test_main_with_the_real_pulse_injector(cfg, ros_env):
     p.send_signal(signal.SIGINT)
     rest, _ = p.communicate(timeout=30)
     lines += rest.splitlines()
-    assert p.returncode == 0, lines
+    assert p.returncode == 128 + signal.SIGINT and "[launcher] all stopped cleanly" in lines, lines
     start = next(x for x in lines if "waiting for /clock" in x)
     assert start.startswith("[pulse_injector] [INFO]") and "period_s=2," in start, start
     assert not any("Traceback" in x for x in lines), lines

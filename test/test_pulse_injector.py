@@ -38,7 +38,7 @@ def _schedule(*rows) -> dict:
 def test_check_params_accepts_the_default_config(config_dir):
     with open(Path(config_dir) / "default.yaml") as f:
         doc = yaml.safe_load(f)
-    plan = pi.check_params(_params(**doc["pulse_injector"]["ros__parameters"]))
+    plan = pi.check_params(_params(**doc["/**/pulse_injector"]["ros__parameters"]))
     assert plan.schedule == (pi.Spec("blast", 0.02, 15.0, 1.0, 2.0),)
     assert plan.period_s == 0.0 and plan.demand.kind == "blast"
 

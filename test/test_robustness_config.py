@@ -22,8 +22,9 @@ def config_file(kind: str, node: str, tmp: Path) -> tuple[Path, str | None, tupl
     """(file, offending key, its accepted line numbers) of a bad config from default.yaml."""
     lines = _default_lines()
     if kind == "broken":
-        lines.insert(5, "    speed_m_s: [100.0")
-        key, line = None, (6, 7)  # rcl names the broken line, PyYAML where it noticed (next)
+        i = lines.index("/**:") + 2  # the first wing parameter
+        lines.insert(i, "    speed_m_s: [100.0")
+        key, line = None, (i + 1, i + 2)  # rcl names the broken line, PyYAML where it noticed
     elif kind == "unknown wing key":
         i = next(i for i, ln in enumerate(lines) if ln.strip().startswith("sweep_deg:"))
         lines.insert(i + 1, "    sweep_degs: 0.0")
@@ -34,7 +35,7 @@ def config_file(kind: str, node: str, tmp: Path) -> tuple[Path, str | None, tupl
         key, line = "chord_m", None
     elif kind == "bad value":
         key, value = BAD_VALUE[node]
-        section = "/**" if key in ("speed_m_s",) else node
+        section = "/**" if key in ("speed_m_s",) else f"/**/{node}"
         i = lines.index(f"{section}:")
         if lines[i + 1].endswith("{}"):
             lines[i + 1] = "  ros__parameters:"
@@ -43,7 +44,7 @@ def config_file(kind: str, node: str, tmp: Path) -> tuple[Path, str | None, tupl
         line = None  # the value's reason names the key; rclpy gives no line
     else:  # unknown key in the node's own section
         section = node if node != "launcher" else "simulator"
-        i = lines.index(f"{section}:")
+        i = lines.index(f"/**/{section}:")
         if lines[i + 1].endswith("{}"):
             lines[i + 1] = "  ros__parameters:"
         lines.insert(i + 2, "    colour: 5")

@@ -166,7 +166,7 @@ def with_key(node: str, where: str = "own") -> tuple[bytes, int]:
     """default.yaml with ``colour: 5`` in ``node``'s section (and first in a decoy section of
     another node) or in ``/**``; the line the refusal must name."""
     lines = DEFAULT.decode().splitlines()
-    section = "/**" if where == "/**" else node
+    section = "/**" if where == "/**" else f"/**/{node}"
     i = lines.index(f"{section}:")
     if lines[i + 1].endswith("{}"):
         lines[i + 1] = "  ros__parameters:"

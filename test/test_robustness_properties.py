@@ -235,8 +235,13 @@ def test_make_wing_any_input_gives_a_wing_or_one_value_error(form, data):
         w = make_wing(values)
     except ValueError as e:
         msg = str(e)
-        starts = ("parameter '", "unknown parameter '", "missing parameter '",
-                  "missing parameters '", "parameters mix")
+        starts = (
+            "parameter '",
+            "unknown parameter '",
+            "missing parameter '",
+            "missing parameters '",
+            "parameters mix",
+        )
         assert "\n" not in msg and msg.startswith(starts), msg
         return
     check_wing(w)

@@ -153,7 +153,7 @@ def args_for(node: str, form: str, param: str, value: str, tmp: Path) -> list[st
         if form == "dimensional" and param in NODE_SPECS:  # the wing only: -p is the one value
             config = tmp / "wing_only.yaml"
             text = (CONFIG / "default.yaml").read_text()
-            config.write_text(text[: text.index("simulator:")])
+            config.write_text(text[: text.index("/**/simulator:")])
         args += ["--params-file", str(config)]
     extra = []
     if node == "recorder":
@@ -274,10 +274,10 @@ def node_lines(log: str) -> list[str]:
 
 
 # Known defects (reported): (node, param or "*", value or "*") -> reason.
-KNOWN = {
-    ("simulator", "dt", "abc"): "rcl drops a string -p override of a key that the params file "
-    "sets in the node's own section (rcl_yaml_param_parser): the file's value is used silently",
-}
+# ("simulator", "dt", "abc") was one while default.yaml named its sections exactly ('simulator:'):
+# rcl prefers such a section to any -p. Its sections are '/**/simulator:' now, which a later -p
+# overrides, so the bad value reaches the node and is refused.
+KNOWN: dict = {}
 
 
 def _param_cases():

@@ -35,6 +35,7 @@ class Hold:
         """What is not ready yet (empty: ready)."""
         node, out = self.node, []
         me = (node.get_namespace(), node.get_name())
+        clock = node.resolve_topic_name("/clock")  # remapped for a namespaced wing
         subscribers: set[str] = set()
         for pub in self._publishers():
             infos = [i for i in node.get_subscriptions_info_by_topic(pub.topic_name)
@@ -43,7 +44,7 @@ class Hold:
             if pub.get_subscription_count() < len(infos):
                 out.append(f"{pub.topic_name} matched {pub.get_subscription_count()} of "
                            f"{len(infos)} subscriptions")  # fmt: skip
-            if pub.topic_name == "/clock" and self.clock_nodes:
+            if pub.topic_name == clock and self.clock_nodes:
                 names = {(i.node_namespace, i.node_name) for i in infos}
                 self.clock_have = min(len(names), pub.get_subscription_count())
                 if self.clock_have < self.clock_nodes:

@@ -226,11 +226,11 @@ def _make_node_class():
             self._pending: list[Spec] = []
             self._sent_specs: set[Spec] = set()
             self._next_periodic: float | None = None
-            self._pub = self.create_publisher(String, "/wing/events", events_qos)
+            self._pub = self.create_publisher(String, "wing/events", events_qos)
             self._diag = self.create_publisher(DiagnosticArray, "/diagnostics", diag_qos)
             self.create_subscription(ClockMsg, "/clock", self._on_clock, clock_qos)
-            self.create_subscription(String, "/wing/event_feedback", self._on_feedback, events_qos)
-            self.create_service(Trigger, "/pulse_injector/fire", self._on_fire)
+            self.create_subscription(String, "wing/event_feedback", self._on_feedback, events_qos)
+            self.create_service(Trigger, "~/fire", self._on_fire)
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(0.01, self._tick, clock=steady)
             self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -427,7 +427,9 @@ def _make_node_class():
 
         def _publish_diagnostics(self):
             now = self._now()
-            st = DiagnosticStatus(name="pulse_injector: events", hardware_id="pulse_injector")
+            ns = self.get_namespace().strip("/")  # the other nodes' "<ns>/<node>: <task>"
+            name = f"{ns}/pulse_injector: events" if ns else "pulse_injector: events"
+            st = DiagnosticStatus(name=name, hardware_id="pulse_injector")
             if now is None:
                 st.level, st.message = DiagnosticStatus.WARN, self._waiting()
             elif self._last_refusal:

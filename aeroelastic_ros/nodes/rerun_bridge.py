@@ -31,6 +31,7 @@ from ..core.bridge import NODE_SPECS, default_rrd, has_display
 from ..core.telemetry import StampCounter, read_joint_state, read_point_stamped
 from ..viz.blueprint import make_blueprint
 from ..viz.collector import Collector
+from ..viz.paths import MONITOR_STATUS
 from ..viz.sinks import close_sink, open_sink
 from . import qos, runner
 from .base import AeroNode
@@ -48,10 +49,11 @@ class RerunBridge(AeroNode):
 
     def __init__(self):
         super().__init__("rerun_bridge", NODE_SPECS)
-        p = self.p
+        p, ns = self.p, self.get_namespace().strip("/")
         self.collector = Collector(
             phase_stride=p["phase_stride"], color_by=p["color_by"],
             color_span_s=p["color_span_s"], series_hz=p["series_hz"],
+            monitor_status=f"{ns}/{MONITOR_STATUS}" if ns else MONITOR_STATUS,
         )  # fmt: skip
         self.mode, rrd = p["mode"], p["rrd_path"]
         if self.mode == "spawn" and not has_display():

@@ -81,7 +81,9 @@ class Collector:
         color_span_s: float | None = 60.0,
         diagram: Callable[[dict, float | None], Diagram] = flutter_diagram,
         series_hz: float | None = None,
+        monitor_status: str = MONITOR_STATUS,
     ):
+        self.monitor_status = monitor_status  # "<ns>/flutter_monitor: phase space" in a namespace
         if color_by not in ("time", "verdict"):
             raise ValueError(f"color_by = {color_by!r} is invalid: allowed 'time' or 'verdict'")
         if int(phase_stride) < 1:
@@ -194,7 +196,7 @@ class Collector:
         if abs(t - self.last_sim_time) > STAMP_TOLERANCE_S:
             t = self.last_sim_time  # a wall-clock stamp: place it at the newest sim time
         for status in msg.status:
-            if status.name == MONITOR_STATUS:
+            if status.name == self.monitor_status:
                 level = level_of(status.level)
                 values = {kv.key: kv.value for kv in status.values}
                 state = values.get("verdict") or (
