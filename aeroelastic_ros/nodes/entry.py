@@ -32,7 +32,11 @@ def _run(name: str) -> int:
     module = importlib.import_module(f"aeroelastic_ros.nodes.{name}")
     if runner.STOP.is_set():  # stopped while importing: nothing was started
         return 0
-    return module.main()
+    rc = module.main()
+    # Python's exit puts SIG_DFL back for a Python handler (not for SIG_IGN): a repeated Ctrl-C
+    # (ros2 launch forwards the terminal's) would then kill the finished node with -2
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return rc
 
 
 def simulator() -> int:

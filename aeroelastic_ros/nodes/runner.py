@@ -109,11 +109,21 @@ def unknown_keys(node, allowed, argv=None) -> str | None:
 
 
 STOP = threading.Event()  # set by the first SIGINT/SIGTERM once the handlers are in
+REPEAT_S = 2.0  # a signal this soon after the first is the same stop, asked twice
+_first: list[float] = []
 
 
 def _on_signal(signum, frame) -> None:
-    if STOP.is_set():  # a second signal ends a stuck shutdown the hard way
+    """The first signal sets :data:`STOP`; a repeat within :data:`REPEAT_S` is ignored (Ctrl-C
+    under ``ros2 launch`` reaches a node twice: from the terminal, to the whole process group,
+    and forwarded by launch); a later one ends a stuck shutdown the hard way."""
+    import time
+
+    if STOP.is_set():
+        if time.monotonic() - _first[0] < REPEAT_S:
+            return
         raise KeyboardInterrupt
+    _first[:] = [time.monotonic()]
     STOP.set()
 
 
