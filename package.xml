@@ -20,11 +20,18 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
+  <!-- rosdistro's rosdep/python.yaml: mcap-ros2-support (pip) -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- not in rosdistro: defined by this package's rosdep/aeroelastic_ros.yaml (README) -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rerun-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

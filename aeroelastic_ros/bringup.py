@@ -4,8 +4,8 @@
 build their nodes from :func:`plan`: the same names, parameters, namespace and remappings.
 
 =================  ==========================================================================
-``config``         parameter file (default: the package's ``config/default.yaml``; ``''``: none,
-                   every node on its own defaults, the embedded wing)
+``config``         parameter file (default: the package's ``config/default.yaml``; ``none``: no
+                   file, every node on its own defaults, the embedded wing)
 ``namespace``      ``''`` or e.g. ``left``: every node, topic and service under ``/left``; sim time
                    then runs on the wing's own ``/left/clock`` (``/clock`` remapped to ``clock``),
                    so wings in one graph never share a clock
@@ -34,7 +34,7 @@ NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_br
 CLOCK_SOURCE = "simulator"  # publishes the clock, so it runs on wall time
 VIEWERS = ("spawn", "serve", "save", "none")
 ARGUMENTS = {  # name -> (default text, description); the launch file declares these
-    "config": (None, "parameter file ('' = none: every node on its defaults, the embedded wing)"),
+    "config": (None, "parameter file ('none': every node on its defaults, the embedded wing)"),
     "namespace": ("", "namespace of the whole wing, e.g. left ('' = none); sim time then on "
                       "<namespace>/clock"),
     "viewer": ("spawn", "rerun bridge: spawn (save without a display), serve, save or none"),
@@ -62,7 +62,7 @@ def default_config() -> str:
 class Options:
     """The launch arguments, checked."""
 
-    config: str = ""  # '' = no params file
+    config: str = ""  # '' = no params file ('none' as an argument)
     namespace: str = ""  # '' or '/left'
     viewer: str = "spawn"
     use_sim_time: bool = True
@@ -89,10 +89,12 @@ def _bool(name: str, text) -> bool:
 
 def options(config=None, namespace="", viewer="spawn", use_sim_time="true", rate_factor=""):
     """:class:`Options` from the arguments as text (launch configurations are strings);
-    ValueError in one line for a bad one. ``config`` None: :func:`default_config`."""
+    ValueError in one line for a bad one. ``config`` None: :func:`default_config`; 'none' or ''
+    (``ros2 launch`` cannot pass an empty value): no file."""
     from .core.simulation import NODE_SPECS
 
     config = default_config() if config is None else str(config).strip()
+    config = "" if config.lower() == "none" else config
     if config and Path(config).is_dir():
         raise ValueError(f"{config}: is a directory, not a params file")
     if config and not Path(config).is_file():

@@ -307,8 +307,8 @@ def _parser() -> argparse.ArgumentParser:
         description="Start the nodes as separate processes; Ctrl-C stops them all.",
     )
     p.add_argument("config", nargs="?", default=None,
-                   help="parameter file (default: the package's config/default.yaml; '' = none: "
-                   "every node on its own defaults, the embedded wing)")  # fmt: skip
+                   help="parameter file (default: the package's config/default.yaml; 'none': no "
+                   "file, every node on its own defaults, the embedded wing)")  # fmt: skip
     for name in ("namespace", "viewer", "use_sim_time", "rate_factor"):  # as demo.launch.py's
         default, text = bringup.ARGUMENTS[name]
         p.add_argument(f"--{name.replace('_', '-')}", default=default, help=text)

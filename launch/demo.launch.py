@@ -32,7 +32,7 @@ def _nodes(context):
             package="aeroelastic_ros",
             executable=node.name,
             name=node.name,
-            namespace=node.namespace or None,
+            namespace=node.namespace or "/",  # "/": the dict's section names the node exactly
             output="screen",
             emulate_tty=True,
             parameters=[*config, node.params],

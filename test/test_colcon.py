@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from aeroelastic_ros import launcher
+from aeroelastic_ros import bringup, launcher
 from aeroelastic_ros.nodes.spinner import Spinner
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,9 +65,9 @@ def ws(tmp_path_factory):
 
 
 def setup_env(ws) -> dict:
-    """The environment after sourcing install/setup.sh."""
+    """The environment after ``source install/setup.bash`` (the README's step)."""
     r = subprocess.run(
-        ["sh", "-c", f". '{ws / 'install' / 'setup.sh'}' && env -0"],
+        ["bash", "-c", f"source '{ws / 'install' / 'setup.bash'}' && env -0"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -116,7 +116,7 @@ def test_install_layout(ws):
     assert list(prefix.glob(f"lib/python3*/site-packages/{PKG}/fastdds_localhost.xml")), prefix
 
 
-def test_setup_sh_puts_the_install_tree_first(ws):
+def test_setup_bash_puts_the_install_tree_first(ws):
     env = setup_env(ws)
     prefix = str(ws / "install" / PKG)
     assert env["AMENT_PREFIX_PATH"].split(":")[0] == prefix
@@ -138,34 +138,32 @@ def test_setup_sh_puts_the_install_tree_first(ws):
     assert module.startswith(prefix) and found == prefix
 
 
-def test_installed_simulator_publishes_joint_states(ws, ros_env):
-    if not (ROOT / PKG / "nodes" / "simulator.py").is_file():
-        pytest.skip("aeroelastic_ros/nodes/simulator.py is not written yet")
+def test_installed_nodes_start_with_no_arguments(ws, ros_env):
+    """``ros2 run aeroelastic_ros <node>`` for each node, bare, after ``source
+    install/setup.bash``: ros2 run executes install/aeroelastic_ros/lib/aeroelastic_ros/<node>.
+    All five come up on the graph, the simulator publishes, each stops cleanly on SIGINT."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
     env = setup_env(ws)
-    for k in (
-        "ROS_DOMAIN_ID",
-        "ROS_AUTOMATIC_DISCOVERY_RANGE",
-        "ROS_LOG_DIR",
-        "RMW_IMPLEMENTATION",
-    ):
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOG_DIR",
+              "RMW_IMPLEMENTATION"):  # fmt: skip
         if k in ros_env:
             env[k] = ros_env[k]
-    share = ws / "install" / PKG / "share" / PKG
-    exe = ws / "install" / PKG / "lib" / PKG / "simulator"
-    cmd = [str(exe), "--ros-args", "--params-file", str(share / "config" / "default.yaml")]
-    log = open(ws / "simulator.log", "w")
-    proc = subprocess.Popen(cmd, env=env, cwd=ws, stdout=log, stderr=subprocess.STDOUT)
-
+    for k in ("DISPLAY", "WAYLAND_DISPLAY"):  # the bridge saves instead, in ./bags
+        env.pop(k, None)
+    run = ws / "bare"
+    run.mkdir(exist_ok=True)
+    logs = {n: open(run / f"{n}.log", "w") for n in launcher.NODES}
+    procs = {n: subprocess.Popen([str(ws / "install" / PKG / "lib" / PKG / n)], env=env, cwd=run,
+                                 stdout=logs[n], stderr=subprocess.STDOUT)
+             for n in launcher.NODES}  # fmt: skip
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("probe_colcon", context=ctx)
-    got = []
-    lock = threading.Lock()
+    got, lock = [], threading.Lock()
 
     def on_js(msg):
         with lock:
@@ -176,43 +174,51 @@ def test_installed_simulator_publishes_joint_states(ws, ros_env):
     ex.add_node(node)
     spinner = Spinner(ex)
     try:
-        end = time.monotonic() + 30.0
-        while time.monotonic() < end and len(got) < 20 and proc.poll() is None:
-            time.sleep(0.05)
+        end = time.monotonic() + 240.0  # five Pythons importing numpy, scipy, rerun on 2 cores
+        seen: set = set()
+        while time.monotonic() < end and not (len(got) >= 20 and seen >= set(launcher.NODES)):
+            if any(p.poll() is not None for p in procs.values()):
+                break
+            seen = set(node.get_node_names())
+            time.sleep(0.1)
     finally:
         spinner.stop()
         node.destroy_node()
         ctx.try_shutdown()
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
+        codes = {}
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for n, p in procs.items():
             try:
-                proc.wait(15)
+                codes[n] = p.wait(30)
             except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        log.close()
-    out = (ws / "simulator.log").read_text()
-    assert len(got) >= 20, out[-3000:]
+                p.kill()
+                codes[n] = p.wait()
+            logs[n].close()
+    out = {n: (run / f"{n}.log").read_text()[-1500:] for n in launcher.NODES}
+    assert seen >= set(launcher.NODES) and len(got) >= 20, (seen, len(got), out)
+    assert codes == dict.fromkeys(launcher.NODES, 0), (codes, out)
     for m in got:
         assert list(m.name) == ["plunge", "pitch"]
         assert len(m.position) == 2 and all(math.isfinite(x) for x in m.position)
+    assert (ws / "install" / PKG / "lib" / PKG / "simulator").read_text().startswith("#!")
 
 
 # --- the ROS 2 launch file -----------------------------------------------------------------
 
 
-def test_launch_file_compiles_and_names_the_five_nodes():
+def test_launch_file_compiles_and_is_built_from_the_one_description():
+    """demo.launch.py declares bringup.ARGUMENTS and starts bringup.plan()'s nodes, the same
+    description ``aeroelastic-ros run`` starts (test_run_arguments.py)."""
     src = LAUNCH_FILE.read_text()
     tree = ast.parse(compile(src, str(LAUNCH_FILE), "exec", flags=ast.PyCF_ONLY_AST))
-    nodes = next(
-        n.value
-        for n in tree.body
-        if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "NODES" for t in n.targets)
-    )
-    assert tuple(ast.literal_eval(nodes)) == launcher.NODES
-    compile(src, str(LAUNCH_FILE), "exec")
     funcs = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)]
     assert "generate_launch_description" in funcs
+    used = {f"{n.value.id}.{n.attr}" for n in ast.walk(tree)
+            if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name)}  # fmt: skip
+    assert {"bringup.ARGUMENTS", "bringup.plan", "bringup.options"} <= used, used
+    assert launcher.NODES == bringup.NODES
 
 
 def test_launch_file_builds_its_description(ws, monkeypatch):
@@ -224,6 +230,18 @@ def test_launch_file_builds_its_description(ws, monkeypatch):
     spec = importlib.util.spec_from_file_location("demo_launch", LAUNCH_FILE)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
+
+    from launch import LaunchContext
+
     desc = mod.generate_launch_description()
-    nodes = [e for e in desc.entities if isinstance(e, Node)]
-    assert len(nodes) == len(launcher.NODES)
+    declared = [e.name for e in desc.entities if isinstance(e, DeclareLaunchArgument)]
+    assert declared == list(bringup.ARGUMENTS)
+    context = LaunchContext()
+    for e in desc.entities:
+        if isinstance(e, DeclareLaunchArgument):
+            e.execute(context)
+    context.launch_configurations.update(namespace="left", viewer="none")
+    (fn,) = [e for e in desc.entities if isinstance(e, OpaqueFunction)]
+    nodes = [e for e in fn.execute(context) if isinstance(e, Node)]
+    assert len(nodes) == len(launcher.NODES) - 1  # viewer none: no bridge

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 
 import pytest
 from test_robustness_support import NODES, Probe, Proc, call, one_line_error, wait_for
@@ -111,6 +112,12 @@ def test_each_bare_node_publishes_and_listens_as_documented(bare):
     assert len(bags) == 1 and (bags[0] / "metadata.yaml").is_file(), list((tmp / "bags").iterdir())
     rrd = list((tmp / "bags").glob("rerun-*.rrd"))
     assert len(rrd) == 1 and rrd[0].stat().st_size > 0
+    # `rerun <file>` opens it in the viewer (no display here): the viewer's own loader checks it
+    from aeroelastic_ros.viz.sinks import rerun_executable
+
+    r = subprocess.run([rerun_executable(), "rrd", "verify", str(rrd[0])], capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
 
 
 @pytest.mark.parametrize(
