@@ -212,8 +212,8 @@ def _missing(names: list[str], form: str) -> ValueError:
     each = ", ".join(f"'{n}' ({SPECS[n].description}, {SPECS[n].unit})" for n in names)
     text = f"missing parameter{'s' if len(names) > 1 else ''} {each}"
     if form == "dimensional":
-        text += " (a wing of your own needs them; with none of its structure given, e.g. no "
-        text += "semispan_m or GJ, the embedded Goland wing is used)"
+        text += f" (a wing of your own needs {'them' if len(names) > 1 else 'it'}; with none of "
+        text += "its structure given, e.g. no semispan_m or GJ, the embedded Goland wing is used)"
     return ValueError(text)
 
 
