@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import shutil
 import signal
 import socket
@@ -45,7 +46,7 @@ def _tail(stream, lines: int = 3) -> str:
     if stream is None:
         return ""
     stream.seek(0)
-    text = stream.read().decode("utf-8", "replace")
+    text = re.sub(r"\x1b\[[0-9;]*m", "", stream.read().decode("utf-8", "replace"))  # colours
     last = [ln.strip() for ln in text.splitlines() if ln.strip()][-lines:]
     return ": " + " | ".join(last) if last else ""
 
