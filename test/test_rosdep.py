@@ -1,8 +1,8 @@
 """package.xml's dependencies are rosdep keys that exist: ROS packages released in Jazzy, keys of
 rosdistro's rosdep files, or keys this package defines in rosdep/aeroelastic_ros.yaml (the
 README says how to register it). The lists below were read from ros/rosdistro at 8468e88
-(2026-08-22): jazzy/distribution.yaml and rosdep/python.yaml (and resolved there with rosdep
-0.27 for ubuntu:noble, by hand: docs/ros_user.md).
+(2026-08-22): jazzy/distribution.yaml and rosdep/python.yaml; rosdep 0.27 resolved every key
+for ubuntu:noble against those files plus the shipped one (by hand, not in CI).
 """
 
 from pathlib import Path

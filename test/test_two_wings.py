@@ -9,12 +9,10 @@ from __future__ import annotations
 
 import json
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from test_robustness_support import CONFIG, Probe, wait_for
+from test_robustness_support import CONFIG, Probe, Proc, wait_for
 
 from aeroelastic_ros.flight_report import least_damped
 from aeroelastic_ros.model import make_wing
@@ -50,22 +48,15 @@ def wings(tmp_path_factory):
     rclpy.init()
     pr = Probe("wings")
     pr.subscribe("/diagnostics", DiagnosticArray, qos.DIAGNOSTICS_IN)
-    runs = {}
-    for ns in SPEEDS:
-        cmd = [sys.executable, "-m", "aeroelastic_ros.cli", "run", str(wing_config(tmp, ns)),
-               "--namespace", ns, "--viewer", "none", "--nodes", NODES]  # fmt: skip
-        runs[ns] = subprocess.Popen(cmd, env=env, stdout=open(tmp / f"{ns}.log", "w"),
-                                    stderr=subprocess.STDOUT, cwd=tmp)  # fmt: skip
+    runs = {ns: Proc("aeroelastic-ros", ["run", str(wing_config(tmp, ns)), "--namespace", ns,
+                                         "--viewer", "none", "--nodes", NODES], env, tmp, f"-{ns}",
+                     cwd=tmp)
+            for ns in SPEEDS}  # fmt: skip
     try:
         yield pr, runs, tmp
     finally:
         for p in runs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(30)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+            p.kill()  # the test stops them; this only if it failed first
         pr.close()
         rclpy.try_shutdown()
 
@@ -83,7 +74,7 @@ def test_two_namespaced_wings_do_not_mix(wings):
     from rosbags.highlevel import AnyReader
 
     pr, runs, tmp = wings
-    logs = lambda: {ns: (tmp / f"{ns}.log").read_text()[-3000:] for ns in runs}  # noqa: E731
+    logs = lambda: {ns: p.out[-3000:] for ns, p in runs.items()}  # noqa: E731
     judged = {}
     for ns in SPEEDS:
         judged[ns] = wait_for(lambda n=ns: _identified(pr, n) or any(p.poll() is not None
@@ -109,10 +100,10 @@ def test_two_namespaced_wings_do_not_mix(wings):
         assert abs(w - eig[ns][1]) < abs(w - eig[other][1]), (ns, w, eig)
     # stop: each launcher stops its wing cleanly; each bag holds its own wing only
     for p in runs.values():
-        p.send_signal(signal.SIGINT)
+        p.p.send_signal(signal.SIGINT)
     for ns, p in runs.items():
-        assert p.wait(60) == 128 + signal.SIGINT, logs()[ns]
-        assert f"[{ns}/launcher] all stopped cleanly" in (tmp / f"{ns}.log").read_text(), logs()[ns]
+        assert p.p.wait(60) == 128 + signal.SIGINT, logs()[ns]
+        assert f"[{ns}/launcher] all stopped cleanly" in p.out, logs()[ns]
     for ns, other in (("left", "right"), ("right", "left")):
         with AnyReader([tmp / ns]) as bag:
             topics = {c.topic for c in bag.connections}
