@@ -30,7 +30,7 @@
     dt: 0.001                     # s, integration and publishing step
     rate_factor: 1.0              # sim seconds per wall second; 0 = free-run as fast as possible
     publish_clock: true
-    clock_period_s: 0.01          # main job: /clock every 10 ms of sim time (default 0.1)
+    clock_period_s: 0.1           # /clock every 0.1 s of sim time (a follower pays ~1 ms a /clock)
     amplitude_limit_xi: 2.0       # |ξ| = |h|/b at which integration stops (past flutter)
     amplitude_limit_alpha: 0.5    # |α|, rad
     max_event_lead_s: 3600.0      # events further ahead than this are refused
@@ -51,7 +51,7 @@
     demand_amplitude: 0.02        # main job (default 1.0)
     demand_tau_p: 15.0
     demand_tau_w: 1.0
-    demand_lead_s: 0.05           # on-demand events start this far ahead of the sim clock
+    demand_lead_s: 0.25           # on-demand events start this far ahead of the sim clock it heard
     send_ahead_s: 1.0             # scheduled/periodic events are sent this long before they start
 /**/flutter_monitor:
   ros__parameters: {}

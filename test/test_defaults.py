@@ -8,28 +8,26 @@ from pathlib import Path
 import pytest
 import yaml
 
-from aeroelastic_ros.core import bridge, monitor, recording, simulation
+from aeroelastic_ros.core import bridge, injector, monitor, recording, simulation
 from aeroelastic_ros.model import make_wing
 from aeroelastic_ros.model.config import ConfigError, load_wing
 from aeroelastic_ros.model.flutter import flutter
 from aeroelastic_ros.model.params import EMBEDDED, SPECS, STRUCTURE
-from aeroelastic_ros.nodes import pulse_injector
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 DEFAULT = yaml.safe_load((CONFIG / "default.yaml").read_text())
 NODE_DEFAULTS = {  # node -> {parameter: its default}, from each node's own table
     "simulator": {k: s.default for k, s in simulation.NODE_SPECS.items()},
-    "pulse_injector": {**{k: v[0] for k, v in pulse_injector.SCALARS.items()},
-                       **{k: [] for k in pulse_injector.SCHEDULE_KEYS}},
+    "pulse_injector": {k: s.default for k, s in injector.SPECS.items()},
     "flutter_monitor": {k: s.default for k, s in {**monitor.MONITOR_SPECS,
                                                   **monitor.NODE_SPECS}.items()},
     "recorder": {k: s.default for k, s in recording.NODE_SPECS.items()},
     "rerun_bridge": {k: s.default for k, s in bridge.NODE_SPECS.items()},
 }  # fmt: skip
 MAIN_JOB = {  # the main job's choices in default.yaml, each marked 'main job' there
-    ("simulator", "clock_period_s"), ("pulse_injector", "periodic_amplitude"),
+    ("pulse_injector", "periodic_amplitude"),
     ("pulse_injector", "demand_amplitude"), *(("pulse_injector", k)
-                                              for k in pulse_injector.SCHEDULE_KEYS),
+                                              for k in injector.SCHEDULE_KEYS),
 }  # fmt: skip
 
 
@@ -56,7 +54,7 @@ def test_node_sections_state_defaults_or_marked_main_job_choices():
             if value != table[key]:
                 departures.add((node, key))
     assert departures == MAIN_JOB
-    for _node, key in MAIN_JOB - {("pulse_injector", k) for k in pulse_injector.SCHEDULE_KEYS[1:]}:
+    for _node, key in MAIN_JOB - {("pulse_injector", k) for k in injector.SCHEDULE_KEYS[1:]}:
         line = next(ln for ln in text if ln.strip().startswith(f"{key}:"))
         assert "main job" in line, line
 

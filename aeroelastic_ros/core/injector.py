@@ -64,8 +64,9 @@ SPECS: dict[str, Spec] = {
              f">= {MIN_PERIOD_S})", "s", 0.0, 86400.0, default=0.0),
         *_group("periodic", "the periodic events"),
         *_group("demand", "the on-demand event (~/fire)"),
-        Spec("demand_lead_s", "float", "on-demand events start this far ahead of sim now", "s",
-             0.0, 3600.0, default=0.05),
+        Spec("demand_lead_s", "float", "on-demand events start this far ahead of the sim time "
+             "last heard on /clock (keep it above the simulator's clock_period_s)", "s", 0.0,
+             3600.0, default=0.25),
         Spec("send_ahead_s", "float", "scheduled and periodic events are sent this long before "
              "their start", "s", 0.0, 3600.0, default=1.0),
     ]
