@@ -30,7 +30,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import linalg, signal, stats
+from scipy import linalg
 
 _TWO_PI = 2.0 * math.pi
 
@@ -335,6 +335,8 @@ def log_decrement(
     band-pass; ``trim`` periods of ω_lo are then dropped at both ends (filter edge transients).
     Standard errors come from the regression of ln |peak| on peak time.
     """
+    from scipy import signal, stats  # only here: importing scipy.signal costs 1.5 s
+
     t = np.asarray(t, dtype=float).ravel()
     x = np.asarray(x, dtype=float).ravel()
     if t.shape != x.shape or t.size < 8:

@@ -35,7 +35,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter
 
 from aeroelastic_ros.model.identification import hankel_svd, pencil_poles, residues
 
@@ -451,12 +450,12 @@ class PhaseSpaceMonitor:
             xs = x[pos:end]
             p3 = np.concatenate(([tr.x3, tr.x2, tr.x1], xs))
             d3 = ((p3[3:] - 3.0 * p3[2:-1]) + 3.0 * p3[1:-2]) - p3[:-3]
-            ema = lfilter([beta], [1.0, -cb], d3 * d3, zi=[cb * tr.ema])[0]
+            ema = _first_order(beta, d3 * d3, tr.ema)
             ks = (tr.k + np.arange(1, xs.size + 1)).astype(float)
             ema_hat = ema / (1.0 - cb**ks)
-            a, ca = tr.alpha, 1.0 - tr.alpha
-            y1 = lfilter([a], [1.0, -ca], xs, zi=[ca * tr.y1])[0]
-            y2 = lfilter([a], [1.0, -ca], y1, zi=[ca * tr.y2])[0]
+            a = tr.alpha
+            y1 = _first_order(a, xs, tr.y1)
+            y2 = _first_order(a, y1, tr.y2)
             sigma = np.sqrt(np.maximum(ema_hat, 0.0) / 20.0) * tr.gain
             floor = max(p.quiet_amplitude, p.hysteresis_rel * tr.pp_last)
             delta = np.maximum(floor, p.hysteresis_sigma * sigma)
@@ -773,6 +772,21 @@ class PhaseSpaceMonitor:
         if abs(f.zeta) + k <= p.centre_band and f.span_cycles >= p.centre_min_cycles:
             return LIMIT_CYCLE
         return UNDETERMINED
+
+
+def _first_order(a: float, x: np.ndarray, y_prev: float) -> np.ndarray:
+    """y[n] = a x[n] + (1 − a) y[n−1] from y[−1] = ``y_prev``: the exponential smoothing of the
+    trigger, in the very operations of ``scipy.signal.lfilter([a], [1, a − 1], x,
+    zi=[(1 − a) y_prev])`` (direct form II transposed, the same bits); a plain loop, since
+    importing scipy.signal costs every monitor process 1.5 s of CPU."""
+    c = 1.0 - a
+    z = c * y_prev
+    out = []
+    for xi in x.tolist():
+        y = a * xi + z
+        z = c * y
+        out.append(y)
+    return np.array(out, dtype=float)
 
 
 def _half_range(v: np.ndarray) -> float:
