@@ -11,7 +11,7 @@
      writer resends them only when the reader answers a heartbeat, and only while they are still
      in its history. Fast DDS's defaults (a 512-descriptor port, one heartbeat every 3 s against a
      history of 1 s of samples) made such a drop permanent. Here a port holds 4096 descriptors
-     (1 s of the four telemetry topics), writers send a heartbeat every 50 ms. -->
+     (1 s of the four telemetry topics), writers send a heartbeat every 100 ms. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -42,7 +42,7 @@
       <times>
         <heartbeatPeriod>
           <sec>0</sec>
-          <nanosec>50000000</nanosec>
+          <nanosec>100000000</nanosec>
         </heartbeatPeriod>
       </times>
     </data_writer>

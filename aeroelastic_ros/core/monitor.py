@@ -69,7 +69,7 @@ NODE_SPECS: dict[str, Spec] = {
         Spec("diagnostic_period_s", "float", "period of the regular /diagnostics (steady clock)",
              "s", 0.05, 60.0, default=1.0),
         Spec("drain_period_s", "float", "period at which the queued samples are taken", "s",
-             0.005, 0.5, default=0.05),
+             0.005, 0.5, default=0.1),
         Spec("phase_depth", "int", "queue depth of the reliable telemetry subscriptions", "-",
              10, 1_000_000, default=1000),
         Spec("decay_window_s", "float", "free decay identified after each pulse (sim time)",

@@ -16,7 +16,7 @@ DEFAULT_CHUNK_SIZE = 768 * 1024  # the mcap C++ writer's default, which rosbag2 
 DEFAULT_TOPICS = list(topics.RECORDED)
 """docs/interfaces.md, every topic except /clock (names relative to the node's namespace)."""
 SUBSCRIPTION_DEPTH = 10000
-DRAIN_PERIOD_S = 0.05
+DRAIN_PERIOD_S = 0.1  # a wake-up of the executor costs about 1 ms: 10 a second
 DISCOVERY_PERIOD_S = 0.5
 FLUSH_PERIOD_S = 0.5
 

@@ -20,6 +20,10 @@ from ..model.sweep import sweep_step
 __all__ = ["SweepWorker"]
 
 
+def _warm() -> None:
+    """Run in the worker at start: unpickling this imports this module, hence the model."""
+
+
 class SweepWorker:
     """``submit(window)`` → ``on_result(window, t, alpha, point, prediction)`` or
     ``on_error(window, exception)``, called on the pool's result thread."""
@@ -35,7 +39,7 @@ class SweepWorker:
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child inherits SIG_IGN
         try:
             self._pool = multiprocessing.get_context("spawn").Pool(1)
-            self._pool.apply_async(int)  # start it (numpy, scipy imports) ahead of need
+            self._pool.apply_async(_warm)  # its imports (numpy, scipy, the model) ahead of need
         finally:
             signal.signal(signal.SIGINT, old)
 
