@@ -62,7 +62,7 @@ class Director:
         self.prefix = f"{ns}/" if ns else ""
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(n)
-        self.spinner = Spinner(self.executor)
+        self.spinner = Spinner(self.executor, period=0.5)  # the period bounds only its stop
 
     # --- callbacks -------------------------------------------------------------------------
     def _on_config(self, msg):

@@ -8,7 +8,8 @@ the baseline. From the flight test's own output it takes the instrument's health
 lateness, samples lost per consumer), the per-step table and the predicted flutter speed.
 
 CPU is in shares of one core (1.0 = one core busy), over the flight (from the first speed step
-to the stop) and over the whole run (start-up and shutdown included).
+to the end of the last one: the instrument at work) and over the whole run (start-up, the wait
+for the last identifications and shutdown included).
 
     python -m bench.system [--runs N] [--hogs N] [--out bench/results/system.json]
 """
@@ -117,7 +118,7 @@ def one_run(tmp: Path, hogs: int, domain: int) -> dict:
         if "step 1/" in line and "flight" not in times:
             tree.mark("flight")
             times["flight"] = time.monotonic()
-        if "[launcher] stopping" in line and "stop" not in times:
+        if "[flight-test]   →" in line:  # a step ends: the flight is what the last one ends
             tree.mark("stop")
             times["stop"] = time.monotonic()
     rc = proc.wait()

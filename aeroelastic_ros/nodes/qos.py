@@ -65,8 +65,8 @@ EVENTS_IN = profile(1000)
 """The simulator's side of wing/events: deep, drained in bulk, so a flood is counted, not lost."""
 DIAGNOSTICS = profile(10)
 """/diagnostics: reliable, volatile, keep_last 10."""
-DIAGNOSTICS_IN = profile(50)
-"""A listener of /diagnostics from several nodes."""
+DIAGNOSTICS_IN = profile(500)
+"""A listener of /diagnostics from several nodes (the bridge takes it every 0.25 s)."""
 CLOCK = profile(1, reliable=False)
 """/clock: best effort, keep_last 1."""
 SENSOR = qos_profile_sensor_data

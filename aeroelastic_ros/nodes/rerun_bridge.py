@@ -5,7 +5,7 @@ A thin shell around :class:`~aeroelastic_ros.viz.collector.Collector`: ``wing/jo
 ``flush_period_s`` and logged as columns (``rr.send_columns``), the series decimated to
 ``series_hz`` min/max points per second (what a screen shows; the bag keeps every sample);
 ``wing/flutter_estimate``, ``wing/flutter_prediction``, ``wing/config`` and ``/diagnostics``
-arrive as messages.
+are taken at the same flush (the executor wakes only for its two timers).
 
 Parameters: ``mode`` spawn | grpc | save | serve (spawn without a display falls back to save,
 saying so in one line), ``url`` (grpc), ``rrd_path`` (save), ``port`` (spawn, serve: 127.0.0.1
@@ -22,6 +22,7 @@ import time
 import rerun as rr
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, Vector3Stamped
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -70,26 +71,27 @@ class RerunBridge(AeroNode):
         self.joint_sub = self.create_polled_subscription(JointState, qos.JOINT_STATES,
                                                          qos.TELEMETRY_IN)  # fmt: skip
         self.phase_sub = self.create_polled_subscription(PointStamped, qos.PHASE, qos.TELEMETRY_IN)
-        for topic, kind, q, name in MESSAGES:
-            self.create_subscription(kind, topic, self._callback(name), q)
+        self.message_subs = [(self.create_polled_subscription(kind, topic, q), kind, name)
+                             for topic, kind, q, name in MESSAGES]  # fmt: skip
         self.create_timer(p["flush_period_s"], self.flush, clock=self.steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=self.steady)
         self.get_logger().info(f"logging to rerun ({self.mode}: {self.where})")
 
-    def _callback(self, name: str):
-        def on_message(msg) -> None:
-            if name == "/wing/config":
-                try:
-                    dt_ns = parse_config(msg.data).dt_ns
-                except ValueError:
-                    dt_ns = None
-                for c in self.counters.values():
-                    c.dt_ns = dt_ns or c.dt_ns
-            error = self.collector.add(name, msg)
-            if error:
-                self.get_logger().warning(error, throttle_duration_sec=5.0)
-
-        return on_message
+    def _take_messages(self) -> None:
+        """The non-telemetry topics, taken at the flush too: the executor never wakes for them."""
+        for sub, kind, name in self.message_subs:
+            for data in self.take(sub):
+                msg = deserialize_message(data, kind)
+                if name == "/wing/config":
+                    try:
+                        dt_ns = parse_config(msg.data).dt_ns
+                    except ValueError:
+                        dt_ns = None
+                    for c in self.counters.values():
+                        c.dt_ns = dt_ns or c.dt_ns
+                error = self.collector.add(name, msg)
+                if error:
+                    self.get_logger().warning(error, throttle_duration_sec=5.0)
 
     def _take_joint(self) -> None:
         t, alpha, effort = read_joint_states(self.take(self.joint_sub))
@@ -111,6 +113,7 @@ class RerunBridge(AeroNode):
         self._last_flush = t0
         self._take_joint()
         self._take_phase()
+        self._take_messages()
         for key, n in self.collector.flush(self.rec).items():
             self.logged[key] = self.logged.get(key, 0) + n
         self.max_flush_s = max(self.max_flush_s, time.monotonic() - t0)
