@@ -3,8 +3,12 @@
 A matrix-pencil identification with its bootstrap takes about a second of CPU; in a thread it
 would hold the GIL against the monitor's 1 kHz intake. Each step needs the points of the steps
 before it, so decays go to the worker one at a time; a new sweep (another wing) abandons the
-queued ones. The worker is spawned with SIGINT ignored (inherited across exec, so even a Ctrl-C
-to the process group during its start-up prints nothing): its parent stops it.
+queued ones. The worker is spawned with SIGINT blocked (the mask is inherited across fork and
+exec, so even a Ctrl-C to the process group during its start-up prints nothing): its parent stops
+it. Blocked in the spawning thread, not ignored: an ignored SIGINT is lost to the whole monitor
+while the pool starts (20-80 ms here), and the node would then not stop; a blocked one is taken by
+another thread. multiprocessing's resource tracker unblocks SIGINT after starting itself, so it is
+started first.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import signal
 import threading
 from collections import deque
 from collections.abc import Callable
+from multiprocessing import resource_tracker
 
 from ..model.sweep import sweep_step
 
@@ -32,12 +37,13 @@ class SweepWorker:
         self._gen = 0
         self.points: list = []
         self.prediction = None
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the child inherits SIG_IGN
+        resource_tracker.ensure_running()  # (it ends with SIG_UNBLOCK of SIGINT)
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # the child's mask
         try:
             self._pool = multiprocessing.get_context("spawn").Pool(1)
             self._pool.apply_async(int)  # start it (numpy, scipy imports) ahead of need
         finally:
-            signal.signal(signal.SIGINT, old)
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
     def submit(self, window) -> None:
         with self._lock:

@@ -1,6 +1,8 @@
-"""Console entry points of the nodes: the stop handlers go in before the node's module (rclpy,
-numpy, scipy, rerun: about a second) is imported, so a SIGINT/SIGTERM at any moment of start-up
-stops the node quietly (:func:`aeroelastic_ros.nodes.runner.install_stop_handlers`)."""
+"""Console entry points of the nodes. While the node's module (rclpy, numpy, scipy, rerun: about a
+second, much more on a loaded machine) is imported, nothing is started yet, so a SIGINT/SIGTERM
+ends the process at once; from then on the stop handlers only set a flag, so a signal at any later
+moment of start-up stops the node quietly (:func:`.runner.install_stop_handlers`). Once ``main()``
+has shut the node down, the process ends without the interpreter's teardown."""
 
 from __future__ import annotations
 
@@ -11,28 +13,63 @@ import sys
 
 from . import runner
 
+PARENT_DIED = signal.SIGUSR1  # Linux's parent-death signal, as the nodes ask for it
 
-def _follow_parent() -> None:
-    """Started by aeroelastic_ros's launcher (``AEROELASTIC_PARENT_PID``): a SIGTERM when it dies,
-    even by SIGKILL (Linux's parent-death signal), which stops the node as any SIGTERM does."""
+
+def _on_parent_died(signum, frame) -> None:
+    runner.STOP.set()  # never the forced stop: Linux sends it again for each parent thread
+
+
+def _quit_at_once(signum, frame) -> None:
+    os._exit(0)  # while the node's module is imported: nothing is started, nothing to close
+
+
+def _follow_parent() -> bool:
+    """Started by aeroelastic_ros's launcher (``AEROELASTIC_PARENT_PID``): stop when it dies, even
+    by SIGKILL, as on a SIGTERM. Linux's parent-death signal is sent each time the child is handed
+    to another thread of the dying parent (one per thread: the launcher's output readers), so it
+    is a signal of its own that only sets the stop flag; a repeated SIGTERM would be the forced
+    stop (:func:`.runner._on_signal`) and break the bag's close. False: the launcher is gone."""
     want = os.environ.get("AEROELASTIC_PARENT_PID", "")
     if not want.isdigit() or not sys.platform.startswith("linux"):
-        return
+        return True
     import ctypes
 
     PR_SET_PDEATHSIG = 1
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-    if os.getppid() != int(want):  # the launcher died before the prctl
-        os.kill(os.getpid(), signal.SIGTERM)
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, PARENT_DIED, 0, 0, 0)
+    return os.getppid() == int(want)  # else it died before the prctl
+
+
+def _exit(code: int) -> None:
+    """End the process once ``main()`` has shut the node down (its bag or .rrd closed, its DDS
+    participant deleted): the other threads joined and the atexit handlers run, as at a normal
+    exit, but without the interpreter's teardown of every module and object, about 0.5 s of CPU
+    per node, which five nodes stopping at once on a loaded machine spend together."""
+    import atexit
+    import threading
+
+    for t in threading.enumerate():
+        if t is not threading.main_thread() and not t.daemon:
+            t.join()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def _run(name: str) -> int:
-    runner.install_stop_handlers()
-    _follow_parent()
-    module = importlib.import_module(f"aeroelastic_ros.nodes.{name}")
-    if runner.STOP.is_set():  # stopped while importing: nothing was started
+    for sig in (signal.SIGINT, signal.SIGTERM, PARENT_DIED):
+        signal.signal(sig, _quit_at_once)
+    if not _follow_parent():
         return 0
-    return module.main()
+    module = importlib.import_module(f"aeroelastic_ros.nodes.{name}")
+    runner.install_stop_handlers()
+    signal.signal(PARENT_DIED, _on_parent_died)
+    _exit(int(module.main() or 0))
+    return 0  # not reached
 
 
 def simulator() -> int:
