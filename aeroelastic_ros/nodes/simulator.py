@@ -258,7 +258,8 @@ class Simulator(AeroNode):
                     self._send_feedback(e.event_id, False, str(e))
                 continue
             if not self.intake.admit(ev.id):
-                self._send_feedback(ev.id, False, self.intake.rate_reason())
+                if self.intake.answer_rate_limited(ev.id):  # (else counted only)
+                    self._send_feedback(ev.id, False, self.intake.rate_reason())
                 continue
             with self.lock:
                 verdict = self.core.submit(ev)
