@@ -5,7 +5,8 @@ amplitude limit stops the run with a diagnostic.
 * model level, every case and both reductions: stepping a blast response, every output stays
   finite until the simulator's default amplitude limit (|ξ| 2, |α| 0.5 rad) would stop it;
 * node level, a sample of the cases: the installed simulator, recorded by the installed recorder;
-  every floating-point field of every message in the bag is finite, and the stop is reported.
+  every floating-point field of every message in the bag is finite, no published |ξ| or |α|
+  reaches the limit (at 9999 m/s too), and the stop is reported.
 """
 
 from __future__ import annotations
@@ -87,7 +88,16 @@ NODE_CASES = {
                                         CASES["sweep 85, V = 100, omega_bar 20"]),
     "sweep -85, mass_ratio 1e4": ("paper_section.yaml", {"sweep_deg": -85.0, "mass_ratio": 1e4}),
     "mass_ratio 0.5": ("paper_section.yaml", CASES["mass_ratio 0.5"]),
+    # issue 13, item 8: the last published sample had |xi| = 6.1 against the limit 2
+    # (Goland's 9999 m/s is V = 126, above the range: a section with b ω_α = 100 m/s instead)
+    "U = 9999 m/s (V = 99.99, b ω_α = 100 m/s)": ("paper_section.yaml",
+                                                   {"speed": 99.99, "omega_alpha_rad_s": 100.0}),
 }  # fmt: skip
+
+
+def sim_values(pr) -> dict:
+    st = pr.statuses("simulator: integration")
+    return {kv.key: kv.value for kv in st[-1].values} if st else {}
 
 
 def finite_fields(msg, path="") -> list[str]:
@@ -145,14 +155,17 @@ def test_no_nan_on_any_topic_or_in_the_bag(case, ros, tmp_path, ros_env):
         wait_for(lambda: all(f"recording /wing/{t} " in rec.err for t in telemetry), 30,
                  "the recorder subscribed to the telemetry")  # fmt: skip
         time.sleep(0.5)  # and its subscriptions matched: a kick grows to the limit in ~1 s
+        n_before = len(pr.statuses("simulator: integration"))
         pr.event(id="kick", kind="blast", amplitude=0.01, tau_p=15.0)
 
-        def stopped_or_long():
-            st = pr.statuses("simulator: integration")
+        def stopped_or_long():  # (sim time counted from the kick: start-up may take long)
+            st = pr.statuses("simulator: integration")[n_before:]
             v = {kv.key: kv.value for kv in st[-1].values} if st else {}
-            return v.get("state") == "stopped" or float(v.get("sim_time_s", 0)) > limit_s
+            long = v.get("events_accepted") == "1" and float(v["sim_time_s"]) > t_kick + limit_s
+            return v.get("state") == "stopped" or long
 
         limit_s = 30.0 if "past flutter" in case else 4.0  # sim s (rate 4)
+        t_kick = float(sim_values(pr).get("sim_time_s", 0.0))
         wait_for(stopped_or_long, 60, f"a stop or {limit_s} s of sim time")
         status = pr.statuses("simulator: integration")[-1]
         time.sleep(1.0)  # the recorder writes what is in flight
@@ -161,15 +174,20 @@ def test_no_nan_on_any_topic_or_in_the_bag(case, ros, tmp_path, ros_env):
         codes = {p.name: p.stop() for p in (sim, rec) if p is not None}
     assert codes == {"simulator": 0, "recorder": 0}, (codes, sim.err[-1500:], rec.err[-1500:])
     vals = {kv.key: kv.value for kv in status.values}
-    if "past flutter" in case or "V = 100" in case:
+    if "past flutter" in case or "V = 100" in case or "9999" in case:
         assert vals["state"] == "stopped", vals  # grows to the limit
     if vals["state"] == "stopped":
         assert "amplitude limit" in status.message, status.message  # not a non-finite state
-    counts, bad = {}, []
+    counts, bad, xi, alpha = {}, [], [0.0], [0.0]
     with open(bag, "rb") as f:
         for m in read_ros2_messages(f):
             counts[m.channel.topic] = counts.get(m.channel.topic, 0) + 1
             bad += [f"{m.channel.topic}{p}" for p in finite_fields(m.ros_msg)]
+            if m.channel.topic == "/wing/phase":
+                xi.append(abs(m.ros_msg.point.x))
+            elif m.channel.topic == "/wing/joint_states":
+                alpha.append(abs(m.ros_msg.position[list(m.ros_msg.name).index("pitch")]))
     assert counts.get("/wing/joint_states", 0) > 10 and "/wing/config" in counts, counts
     assert not bad, bad[:10]
+    assert max(xi) < LIMIT_XI and max(alpha) < LIMIT_ALPHA, (max(xi), max(alpha))  # published
     assert os.path.getsize(bag) > 0
