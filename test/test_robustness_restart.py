@@ -98,3 +98,49 @@ def test_restarted_simulator_is_picked_up_without_restarting_the_others(tmp_path
     restarts = np.flatnonzero(np.diff(s) < 0)
     assert configs >= 2 and len(restarts) == 1, (configs, restarts)  # both runs in one bag
     assert len(s[: restarts[0] + 1]) > 500 and len(s[restarts[0] + 1 :]) > 500
+
+
+def test_a_simulator_killed_and_started_again_waits_for_its_consumers(tmp_path, env):
+    """Issue 13, item 6: the simulator SIGKILLed while the others run and started again with the
+    same command (the launcher's, with its hold) holds sim time at t0 until their subscriptions
+    are matched, as a fresh one does: both runs are in the bag from t0 on, every sample."""
+    from aeroelastic_ros.bag.reader import Bag
+    from aeroelastic_ros.core.telemetry import read_stamp
+    from aeroelastic_ros.launcher import start_nodes
+
+    bag = tmp_path / "bag"
+    extra = ["--ros-args", "-p", f"recorder:output:={bag}", "-p", "rerun_bridge:mode:=save",
+             "-p", f"rerun_bridge:rrd_path:={tmp_path / 'run.rrd'}"]  # fmt: skip
+    log = open(tmp_path / "launch.log", "w")
+    launch = start_nodes(CONFIG / "default.yaml", extra_args=extra, env=env, output=log)
+    text = lambda: (tmp_path / "launch.log").read_text(errors="replace")  # noqa: E731
+    try:
+        wait_for(lambda: "recording /wing/joint_states" in text(), 120, "the first run recorded")
+        time.sleep(3.0)
+        first = launch.procs["simulator"]
+        cmd = first.args
+        first.kill()
+        first.wait()
+        time.sleep(1.0)  # the others run on without a simulator
+        launch._start("simulator", cmd, launch_env(env))
+        n = text().count("[simulator]")
+        wait_for(lambda: text().count("[simulator]") > n, 60, "the second simulator")
+        time.sleep(8.0)  # its hold, then a few seconds of sim time
+        assert all(p.poll() is None for p in launch.procs.values()), launch.returncodes()
+    finally:
+        rc = launch.stop()
+        log.close()
+    assert rc == 0, text()[-3000:]
+    stamps = [read_stamp(m.data) for m in Bag(str(bag)).messages(["/wing/joint_states"])]
+    s = np.array(stamps, dtype=np.int64)
+    cut = np.flatnonzero(np.diff(s) < 0)
+    assert len(cut) == 1, cut  # two runs
+    for part in (s[: cut[0] + 1], s[cut[0] + 1 :]):
+        assert part[0] == 0, part[:5]  # from t0: nothing of the start missing
+        assert len(part) > 1000 and (np.diff(part) == 1_000_000).all(), np.diff(part).max()
+
+
+def launch_env(env: dict) -> dict:
+    from aeroelastic_ros.launcher import child_env
+
+    return child_env(env)

@@ -7,11 +7,11 @@ takes events, parameter changes, ``~/reset`` and diagnostics; the flutter point 
 structure is solved once, on a worker thread (:mod:`.core.flutter_points`). Shared state is
 guarded by one lock; changes land between samples.
 
-Before sim time starts it publishes sample 0 and holds there (``/clock`` re-sent every 0.1 s)
-until the nodes of ``wait_for_nodes`` are on the graph with every subscription they have on this
-node's topics matched, and ``wait_for_clock_nodes`` nodes subscribe to ``/clock`` (bags then start
-at t0). At the amplitude limit the simulator stops before the sample that crosses it, freezes
-sim time and waits for ``~/reset``.
+Before sim time starts it holds at t0 (``/clock`` re-sent every 0.1 s) until the nodes of
+``wait_for_nodes`` are on the graph with every subscription they have on this node's topics
+matched, and ``wait_for_clock_nodes`` nodes subscribe to ``/clock``; then it publishes sample 0
+(bags then start at t0, with sample 0). At the amplitude limit the simulator stops before the
+sample that crosses it, freezes sim time and waits for ``~/reset``.
 """
 
 from __future__ import annotations
@@ -129,12 +129,12 @@ class Simulator(AeroNode):
     def _loop(self):
         with self.lock:
             ns0, y0 = self.core.stamp_ns(), self.core.outputs()
-        self._publish_sample(ns0, y0)
         self.hold.wait(
             self.halt,
             lambda: self._publish_clock(self.core.t0_ns, force=True),
             self.p["wait_for_clock_timeout_s"],
         )
+        self._publish_sample(ns0, y0)  # after the hold: the consumers' bags start with it
         rate_now, frozen_sent = None, 0.0
         while not self.halt.is_set():
             with self.lock:
