@@ -5,7 +5,10 @@ A thin shell around :class:`~aeroelastic_ros.viz.collector.Collector`: ``wing/jo
 ``flush_period_s`` and logged as columns (``rr.send_columns``), the series decimated to
 ``series_hz`` min/max points per second (what a screen shows; the bag keeps every sample);
 ``wing/flutter_estimate``, ``wing/flutter_prediction``, ``wing/config`` and ``/diagnostics``
-arrive as messages.
+arrive as messages. Into a file (mode save) the gathered data is logged every
+:data:`SAVE_PERIOD_S` instead: rerun's file sink keeps about 1 KiB per chunk for the .rrd's footer
+until the file is closed, and each logging makes one chunk per view (1.4 MiB per minute at 0.25 s,
+bench/bridge_memory.py); nobody watches a file live.
 
 Parameters: ``mode`` spawn | grpc | save | serve (spawn without a display falls back to save,
 saying so in one line), ``url`` (grpc), ``rrd_path`` (save), ``port`` (spawn, serve: 127.0.0.1
@@ -35,6 +38,7 @@ from ..viz.sinks import close_sink, open_sink
 from . import qos, runner
 from .base import AeroNode
 
+SAVE_PERIOD_S = 5.0  # mode save: seconds between two loggings (the takes stay every flush)
 MESSAGES = [  # (topic, type, QoS, the Collector's name for it)
     (qos.ESTIMATE, Vector3Stamped, qos.EVENTS, "/wing/flutter_estimate"),
     (qos.DIAGNOSTICS_TOPIC, DiagnosticArray, qos.DIAGNOSTICS_IN, "/diagnostics"),
@@ -65,6 +69,7 @@ class RerunBridge(AeroNode):
         self.where = {"save": rrd, "grpc": p["url"]}.get(self.mode, f"127.0.0.1:{p['port']}")
         self.logged: dict[str, int] = {}
         self._last_flush, self.max_gap_s, self.max_flush_s = None, 0.0, 0.0
+        self._last_log = time.monotonic()
         self.counters = {qos.JOINT_STATES: StampCounter(), qos.PHASE: StampCounter()}
         self.joint_sub = self.create_polled_subscription(JointState, qos.JOINT_STATES,
                                                          qos.TELEMETRY_IN)  # fmt: skip
@@ -118,14 +123,18 @@ class RerunBridge(AeroNode):
             count.add(stamp)
         self.collector.add_phase_arrays(a[:, 0] * 1e-9, a[:, 1], a[:, 2], a[:, 3])
 
-    def flush(self) -> None:
-        """Take the queued telemetry and log everything gathered."""
+    def flush(self, final: bool = False) -> None:
+        """Take the queued telemetry and log everything gathered (into a file: every
+        :data:`SAVE_PERIOD_S`, and at the end)."""
         t0 = time.monotonic()
         if self._last_flush is not None:
             self.max_gap_s = max(self.max_gap_s, t0 - self._last_flush)
         self._last_flush = t0
         self._take_joint()
         self._take_phase()
+        if self.mode == "save" and not final and t0 - self._last_log < SAVE_PERIOD_S:
+            return
+        self._last_log = t0
         for key, n in self.collector.flush(self.rec).items():
             self.logged[key] = self.logged.get(key, 0) + n
         self.max_flush_s = max(self.max_flush_s, time.monotonic() - t0)
@@ -146,7 +155,7 @@ class RerunBridge(AeroNode):
 
     def close(self) -> None:
         """Log what is still queued and close the recording (the .rrd gets its footer)."""
-        self.flush()
+        self.flush(final=True)
         close_sink(self.rec, self._proc, self.mode)
 
 
