@@ -126,15 +126,21 @@ class MonitorCore:
         self.counts = {"dropped_old_samples": 0, "bad_config": 0, "resets": 0, "bad_events": 0}
         self._ring, self._ring_alpha = _Ring(3), _Ring(1)
         self.errors: list[str] = []
+        self._reset_due: str | None = None  # a reset waiting for the next batch
 
     # ---- configuration ------------------------------------------------------------------
     def set_params(self, params: dict) -> None:
+        """New parameters, checked now (ValueError: nothing changed); the monitor is reset with
+        them at the next :meth:`on_phase`. The reset feeds it the configuration's samples again
+        (up to 4 s of them: 0.1-2 s of CPU), which inside the SetParameters call kept its answer
+        waiting 0.3 s at the median and up to 6.6 s (bench/param_latency.py)."""
         self.params = monitor_params(params)
-        self.reset("parameters changed")
+        self._reset_due = "parameters changed"
 
     def reset(self, why: str) -> str:
         """A fresh phase-space monitor (its counters kept), fed the samples of the current
         configuration again; returns the log line."""
+        self._reset_due = None
         params = self.params
         guess = self.config.period_guess if self.config else None
         if guess is not None:
@@ -200,6 +206,8 @@ class MonitorCore:
     def on_phase(self, batch: list[bytes]) -> tuple[list, list, DecayWindow | None]:
         """Serialized PointStamped samples, oldest first: (cycle estimates completed, the
         monitor's state at each change of verdict, a decay window completed or None)."""
+        if self._reset_due:
+            self.reset(self._reset_due)
         if not batch:
             return [], [], None
         rows = [read_point_stamped(b) for b in batch]
