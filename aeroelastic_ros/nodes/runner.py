@@ -69,16 +69,19 @@ def rcl_error_text(e: Exception) -> str:
 def init(prog: str, args=None, **kwargs) -> bool:
     """``rclpy.init`` without rclpy's signal handlers (see :func:`install_stop_handlers`); False
     (one line on stderr) when a ``--params-file`` is not UTF-8 text or a directory, or when rcl
-    refuses the arguments or a file."""
+    refuses the arguments or a file. An empty ``--params-file`` gets a one-line warning."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ..model.config import ConfigError, read_text
+    from ..model.config import ConfigError, param_lines, read_text
 
     _ARGV[:] = list(sys.argv if args is None else args)
     try:
         for path in _params_files(args):  # rcl says only "Error parsing a event near line 0"
             read_text(path)
+            if not param_lines(path):  # rcl takes it for no parameters: say so
+                print(f"{prog}: warning: {path}: empty params file (no parameters): running on "
+                      "the defaults", file=sys.stderr, flush=True)  # fmt: skip
     except ConfigError as e:
         print(f"{prog}: error: {e}", file=sys.stderr, flush=True)
         return False
