@@ -23,8 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -36,6 +34,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 NODES = ("flutter_monitor", "recorder", "rerun_bridge", "pulse_injector", "simulator")
+WORKER = "flutter_monitor worker"  # its sweep worker and multiprocessing's resource tracker
 WARMUP_S = 30.0  # RSS figures start after this (imports, DDS discovery, first buffers)
 TELEMETRY = ("/wing/joint_states", "/wing/phase", "/wing/load_factor", "/wing/aero_load")
 
@@ -108,73 +107,78 @@ class Probe:
         rclpy.try_shutdown()
 
 
+def descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            for tid in os.listdir(f"/proc/{p}/task"):
+                kids = [int(k) for k in Path(f"/proc/{p}/task/{tid}/children").read_text().split()]
+                out += kids
+                todo += kids
+        except OSError:
+            pass
+    return out
+
+
+def rss_all(procs: dict) -> dict:
+    """{node: RSS MiB}, and the monitor's worker processes summed."""
+    out = {n: rss_mib(p.pid) for n, p in procs.items()}
+    kids = [r for r in map(rss_mib, descendants(procs["flutter_monitor"].pid)) if r is not None]
+    out[WORKER] = sum(kids) if kids else None
+    return out
+
+
 def run(minutes: float, domain: int, workdir: Path) -> dict:
+    from aeroelastic_ros.bag.reader import Bag
+    from aeroelastic_ros.core.telemetry import read_stamp
+    from aeroelastic_ros.launcher import start_nodes
+
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                ROS_LOG_DIR=str(workdir / "ros_log"), PYTHONUNBUFFERED="1",
                AMENT_PREFIX_PATH=os.environ.get("AMENT_PREFIX_PATH", sys.prefix))  # fmt: skip
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     cfg = ROOT / "config" / "default.yaml"
-    bag, rrd = workdir / "soak.mcap", workdir / "soak.rrd"
-    extra = {
-        "simulator": [],
-        # node-specific: the file's pulse_injector section beats a plain -p
-        "pulse_injector": ["use_sim_time:=true", "pulse_injector:period_s:=5.0",
-                           "pulse_injector:periodic_amplitude:=0.02"],
-        "flutter_monitor": ["use_sim_time:=true"],
+    bag, rrd = workdir / "soak", workdir / "soak.rrd"
+    node_args = {  # as flight_test.main gives them, and a blast every 5 s
+        "pulse_injector": ["period_s:=5.0", "periodic_amplitude:=0.02"],
         "recorder": [f"output:={bag}"],
         "rerun_bridge": ["mode:=save", f"rrd_path:={rrd}"],
-    }  # fmt: skip
+    }
+    node_args = {n: [x for a in v for x in ("-p", f"{n}:{a}")] for n, v in node_args.items()}
     probe = Probe()
-    procs, logs = {}, {}
+    log = open(workdir / "launch.log", "w")
+    launch = start_nodes(cfg, NODES, extra_args=node_args, env=env, output=log)
+    procs = launch.procs
     try:
-        for n in NODES:
-            cmd = [str(BIN / n), "--ros-args", "--params-file", str(cfg)]
-            for p in extra[n]:
-                cmd += ["-p", p]
-            logs[n] = open(workdir / f"{n}.log", "w")
-            procs[n] = subprocess.Popen(cmd, env=env, stdout=logs[n], stderr=subprocess.STDOUT)
-            time.sleep(1.0 if n != "simulator" else 0.0)
+        if launch.skipped or not launch.alive():
+            raise RuntimeError(f"not every node started: {launch.skipped or launch.returncodes()}")
         t_start = time.monotonic()
         end = t_start + 60.0 * minutes
         samples = []  # (t since start s, {node: rss MiB})
         while time.monotonic() < end:
-            samples.append(
-                (time.monotonic() - t_start, {n: rss_mib(p.pid) for n, p in procs.items()})
-            )
+            samples.append((time.monotonic() - t_start, rss_all(procs)))
             dead = [n for n, p in procs.items() if p.poll() is not None]
             if dead:
                 raise RuntimeError(f"node(s) exited during the soak: {dead}")
             time.sleep(min(10.0, max(0.0, end - time.monotonic())))
-        samples.append((time.monotonic() - t_start, {n: rss_mib(p.pid) for n, p in procs.items()}))
+        samples.append((time.monotonic() - t_start, rss_all(procs)))
         sim_status = dict(probe.sim_status)
         time.sleep(1.0)
     finally:
-        codes = {}
-        for n in reversed(NODES):  # the simulator first, the recorder drains the rest
-            p = procs.get(n)
-            if p is None:
-                continue
-            p.send_signal(signal.SIGINT)
-            try:
-                codes[n] = p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                codes[n] = "killed"
-            logs[n].close()
+        launch.stop()
+        codes = launch.returncodes()
+        log.close()
         probe.close()
-    from mcap_ros2.reader import read_ros2_messages
-
     stamps = {t: [] for t in TELEMETRY}
-    with open(bag, "rb") as f:
-        for m in read_ros2_messages(f, topics=list(TELEMETRY)):
-            h = m.ros_msg.header.stamp
-            stamps[m.channel.topic].append(h.sec * 10**9 + h.nanosec)
+    for m in Bag(str(bag)).messages(TELEMETRY):
+        stamps[m.channel.topic].append(read_stamp(m.data))
     dt_ns = 1_000_000
     memory = {}
     warm = [s for s in samples if s[0] >= WARMUP_S] or samples
     t = np.array([s[0] for s in warm])
-    for n in NODES:
+    for n in (*NODES, WORKER):
         v = np.array([s[1][n] for s in warm], dtype=float)
         half = t >= t[-1] / 2
         slope = float(np.polyfit(t[half] / 60.0, v[half], 1)[0]) if half.sum() >= 2 else None
@@ -195,7 +199,7 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
             for k in ("samples", "late_ticks_caught_up", "resyncs", "events_applied", "state")
         },  # fmt: skip
         "memory": memory,
-        "bag_bytes": bag.stat().st_size,
+        "bag_bytes": sum(f.stat().st_size for f in bag.glob("*.mcap")),
     }
 
 
@@ -215,9 +219,9 @@ def main(argv=None) -> int:
     print(f"{'topic (bag)':24} {'received':>9} {'lost':>5} {'dup':>4} {'off-grid':>8}")
     for t, g in [*res["bag"].items(), ("/wing/phase (probe)", res["probe_phase"])]:
         print(f"{t:24} {g['received']:9d} {g['lost']:5d} {g['duplicates']:4d} {g['off_grid']:8d}")
-    print(f"{'node':16} {'RSS first':>9} {'last':>7} {'max':>7} {'slope 2nd half':>15} MiB(/min)")
+    print(f"{'node':22} {'RSS first':>9} {'last':>7} {'max':>7} {'slope 2nd half':>15} MiB(/min)")
     for n, m in res["memory"].items():
-        print(f"{n:16} {m['first_mib']:9.1f} {m['last_mib']:7.1f} {m['max_mib']:7.1f} "
+        print(f"{n:22} {m['first_mib']:9.1f} {m['last_mib']:7.1f} {m['max_mib']:7.1f} "
               f"{m['slope_second_half_mib_per_min']!s:>15}")  # fmt: skip
     print(f"simulator: {res['simulator']}; bag {res['bag_bytes'] / 1e6:.1f} MB")
     if a.out:
