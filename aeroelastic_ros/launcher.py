@@ -68,6 +68,18 @@ def command(name: str, config, extra_args=(), bin_dir: Path | None = None, *,
     return cmd
 
 
+def hold_args(followers, timeout: float) -> list[str]:
+    """Simulator ``-p`` arguments that hold sim time at t0 until the ``followers`` (node names)
+    are on /clock and every subscription they have to the simulator's topics is matched (the
+    hold :func:`.bringup.plan` writes, for a hand-made command line)."""
+    names = ", ".join(f"'{n}'" for n in followers)
+    return [
+        "-p", f"simulator:wait_for_clock_nodes:={len(followers)}",
+        "-p", f"simulator:wait_for_nodes:=[{names}]",
+        "-p", f"simulator:wait_for_clock_timeout_s:={float(timeout)}",
+    ]  # fmt: skip
+
+
 def child_env(env=None, domain: int | None = None) -> dict:
     """The children's environment: loopback discovery unless set (and then Fast DDS's sockets on
     loopback too, unless a profiles file is set), unbuffered Python output."""
