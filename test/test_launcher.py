@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from aeroelastic_ros import launcher
 from aeroelastic_ros.nodes.spinner import Spinner
@@ -106,18 +107,21 @@ def test_prefixed_output_environment_skip_and_clean_stop(tmp_path, cfg):
         assert "not found" in launch.skipped["recorder"]
         assert wait_for(lambda: out.getvalue().count("ready") == 2), out.getvalue()
         assert launch.alive()
+        own_files = {str(f): yaml.safe_load(f.read_text()) for f in Path(launch.tmp).glob("*")}
     finally:
         rc = launch.stop()
     text = out.getvalue()
     assert rc == 0, text
+    assert not Path(launch.tmp).exists()  # stop() removes the nodes' own parameter files
     assert not launch.alive() and launch.returncodes() == {"simulator": 0, "pulse_injector": 0}
     lines = text.splitlines()
     assert f"[launcher] recorder: skipped: executable {bin_dir / 'recorder'} not found" in lines
-    assert f"[simulator] argv --ros-args --params-file {cfg.resolve()} --ros-args -p a:=1" in lines
-    assert (
-        f"[pulse_injector] argv --ros-args --params-file {cfg.resolve()} -p "
-        "use_sim_time:=true --ros-args -p a:=1"
-    ) in lines
+    # each node: the config, then its own parameters in a file naming it exactly, then the extras
+    for name, own in (("simulator", {}), ("pulse_injector", {"use_sim_time": True})):
+        argv = next(ln for ln in lines if ln.startswith(f"[{name}] argv ")).split()[2:]
+        assert argv[:3] == ["--ros-args", "--params-file", str(cfg.resolve())], argv
+        assert argv[3] == "--params-file" and argv[5:] == ["--ros-args", "-p", "a:=1"], argv
+        assert own_files[argv[4]] == {f"/{name}": {"ros__parameters": own}}
     assert "[simulator] env LOCALHOST 42" in lines and "[pulse_injector] env LOCALHOST 42" in lines
     assert "[simulator] bye" in lines and "[pulse_injector] bye" in lines
 

@@ -205,7 +205,8 @@ def test_the_flight_writes_what_the_live_loop_publishes(flight):
     for topic in ref:
         assert got[topic] == ref[topic], topic
     r = flight["result"]
-    assert r.samples == 3001 and len(got[topics.CLOCK]) == 301 and r.stopped is None
+    clocks = round(3.0 * 1e9 / flight["setup"].clock_period_ns) + 1  # default.yaml: every 0.1 s
+    assert r.samples == 3001 and len(got[topics.CLOCK]) == clocks == 31 and r.stopped is None
     assert r.events == {"sent": 9, "accepted": 8, "refused": 1, "skipped": 0}  # 5 + 4 periodic
     refused = [d for _, d in got[topics.FEEDBACK] if b'"accepted": false' in d]
     assert len(refused) == 1 and b"tau_w = 0.5 while a gust with tau_w = 1" in refused[0]
@@ -215,10 +216,11 @@ def test_events_leave_at_the_first_clock_after_start_minus_send_ahead(flight):
     from aeroelastic_ros.contracts import parse_event
     from aeroelastic_ros.core.telemetry import read_string
 
+    period = flight["setup"].clock_period_ns / 1e9
     for ns, data in bag_topics(flight["bag"])[topics.EVENTS]:
         ev = parse_event(read_string(data))
         due = ev.t_start - 0.25
-        assert ns / 1e9 >= due - 1e-12 and (ns / 1e9 - 0.01 < due or ns == 0), (ev, ns)
+        assert ns / 1e9 >= due - 1e-12 and (ns / 1e9 - period < due or ns == 0), (ev, ns)
 
 
 def test_channels_carry_the_recorders_metadata(flight):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -270,8 +271,15 @@ def results_for(node: str, tmp: Path, env: dict) -> dict:
     return _RESULTS[node]
 
 
+FASTDDS_LOG = re.compile(r"\[(RTPS|SHM|PARTICIPANT|DOMAIN)[A-Z_]*\S* (Error|Warning)\]")
+
+
 def node_lines(log: str) -> list[str]:
-    return [ln for ln in log.splitlines() if ln.strip()]
+    """The node's own lines: Fast DDS's log (``[RTPS_TRANSPORT_SHM Error] Failed init_port``
+    when a few dozen participants start at once on two cores; it falls back to another port
+    and UDP) is the middleware's, not a second refusal."""
+    plain = (re.sub(r"\x1b\[[0-9;]*m", "", ln) for ln in log.splitlines())
+    return [ln for ln in plain if ln.strip() and not FASTDDS_LOG.search(ln)]
 
 
 # Known defects (reported): (node, param or "*", value or "*") -> reason.

@@ -16,12 +16,10 @@ import pytest
 HERE = Path(__file__).resolve().parent
 DOC = HERE.parent / "docs" / "robustness.md"
 BEGIN, END = "<!-- BEGIN GENERATED: test/test_robustness_table.py -->", "<!-- END GENERATED -->"
-MODULES = [
-    "test_robustness_startup", "test_robustness_config", "test_robustness_runtime_params",
-    "test_robustness_properties", "test_robustness_events", "test_robustness_numerics",
-    "test_robustness_signals", "test_robustness_faults", "test_robustness_restart",
-    "test_robustness_exposure", "test_robustness_security", "test_robustness_input",
-]  # fmt: skip
+MODULES = sorted(  # every robustness module but the helpers and this one
+    p.stem for p in Path(__file__).parent.glob("test_robustness_*.py")
+    if p.stem not in ("test_robustness_support", "test_robustness_table")
+)  # fmt: skip
 OK_START = "refused: exit 2, one stderr line naming it, no traceback"
 
 

@@ -217,7 +217,9 @@ def test_realtime_telemetry_config_clock_diagnostics(run_sim, config_dir):
         assert d["dt_s"] == 0.001
 
         clocks = [ns(m.clock) for m in pr.msgs("/clock")]
-        assert len(clocks) > 100 and all(c % (10 * DT_NS) == 0 for c in clocks)
+        period_ns = round(0.1 * 1e9)  # default.yaml's clock_period_s: /clock every 100 samples
+        assert len(clocks) > 0.8 * sim_span * 1e9 / period_ns, (len(clocks), sim_span)
+        assert all(c % period_ns == 0 for c in clocks)
         assert all(b > a for a, b in zip(clocks, clocks[1:], strict=False))
 
         diag = [s for m in pr.msgs("/diagnostics") for s in m.status]

@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import linalg
 
 _TWO_PI = 2.0 * math.pi
 
@@ -87,6 +86,8 @@ def hankel_svd(y: np.ndarray, pencil: int) -> tuple[np.ndarray, np.ndarray]:
     n = y.size
     rows = n - pencil
     idx = np.arange(rows)[:, None] + np.arange(pencil + 1)[None, :]
+    from scipy import linalg  # here: the flutter and map commands import this module, not scipy
+
     _, sv, vh = linalg.svd(y[idx], full_matrices=False, lapack_driver="gesdd")
     return sv, vh
 
