@@ -197,14 +197,18 @@ class Director:
                 raise RuntimeError("a node exited during the flight")
             time.sleep(0.05)
 
-    def step_result(self, speed: float, timeout: float) -> dict | None:
-        """The monitor's identification at ``speed`` (waiting up to ``timeout`` s), or None."""
+    def step_result(self, speed: float, timeout: float, stop_grace: float | None = None):
+        """The monitor's identification at ``speed`` (a dict; waiting up to ``timeout`` s, and no
+        more than ``stop_grace`` s once the simulator has stopped, if given), or None."""
         end = time.monotonic() + timeout
         while time.monotonic() < end and self.alive():
             with self.lock:
                 hit = [v for s, v in self.steps.items() if abs(s - speed) <= 1e-6 * speed]
+                sim = self.status.get("simulator: integration")
             if hit:
                 return hit[0]
+            if stop_grace is not None and sim is not None and sim[0] >= 2:
+                end = min(end, time.monotonic() + stop_grace)
             time.sleep(0.05)
         return None
 

@@ -200,9 +200,11 @@ def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
             if st.stopped or st.level >= 2:
                 break
         for st in steps:  # the identifications come from the monitor's worker, in order; a
-            # decay cut short by the amplitude limit is never identified: not waited for long
+            # decay cut short by the amplitude limit (above flutter, the simulator stops within
+            # the 1.5 s window) is never identified: not waited for long
             wait = 2.0 if st.stopped else 15.0
-            st.sweep = director.step_result(st.U_inf, timeout=wait) or {}
+            grace = 2.0 if st.fraction > 1.0 else None
+            st.sweep = director.step_result(st.U_inf, timeout=wait, stop_grace=grace) or {}
     except BaseException:
         director.close()
         raise
