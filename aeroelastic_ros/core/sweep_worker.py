@@ -26,7 +26,9 @@ __all__ = ["SweepWorker"]
 
 
 def _warm() -> None:
-    """Run in the worker at start: unpickling this imports this module, hence the model."""
+    """Run in the worker at start: unpickling this imports this module, hence the model, and
+    scipy.linalg (the pencil's SVD imports it where it runs, 0.2-0.4 s of CPU)."""
+    from scipy import linalg  # noqa: F401
 
 
 class SweepWorker:
