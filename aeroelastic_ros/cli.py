@@ -300,6 +300,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as nodes/entry.py does, before numpy
     if argv and argv[0] in DELEGATES:  # their own parsers see every argument, --help included
         args = argparse.Namespace(command=argv[0], rest=argv[1:])
         args.func = _delegate(DELEGATES[argv[0]][0])

@@ -65,6 +65,10 @@ def _run(name: str) -> int:
         signal.signal(sig, _quit_at_once)
     if not _follow_parent():
         return 0
+    # one BLAS thread (before numpy loads OpenBLAS; the monitor's worker inherits it): the model's
+    # matrices are small, and OpenBLAS threads spin against the 1 kHz loops on a shared machine
+    # (a bootstrapped identification took 1.6 s of CPU with them, 0.25 s without)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     module = importlib.import_module(f"aeroelastic_ros.nodes.{name}")
     runner.install_stop_handlers()
     signal.signal(PARENT_DIED, _on_parent_died)
