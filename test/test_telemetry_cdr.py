@@ -44,7 +44,8 @@ ENCODERS = {
 }  # fmt: skip
 CDR = TelemetryCDR()
 values = st.floats(allow_nan=False, allow_subnormal=True, width=64)
-ROS_CHARS = st.characters(blacklist_characters="\x00")  # a CDR string ends at its first NUL
+ROS_CHARS = st.characters(blacklist_characters="\x00", blacklist_categories=("Cs",))  # a CDR
+# string ends at its first NUL; a lone surrogate is not UTF-8 (rclpy cannot encode it)
 
 
 @settings(max_examples=300, deadline=None)
