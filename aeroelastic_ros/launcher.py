@@ -47,7 +47,7 @@ def missing(name: str, bin_dir: Path | None = None) -> str | None:
         except (ImportError, ValueError):
             spec = None
         if spec is None:
-            return f"module aeroelastic_ros.nodes.{name} is not written yet"
+            return f"module aeroelastic_ros.nodes.{name} is not installed"
     return None
 
 

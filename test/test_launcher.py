@@ -78,14 +78,10 @@ def test_command_lines(cfg):
         assert cmd[4:] == ["-p", "use_sim_time:=true", "--ros-args", "-p", "x:=1"]
 
 
-def test_missing_module_is_reported_for_the_venv_scripts():
-    """A console script whose module is not written yet is skipped, not started to crash."""
-    for name in launcher.NODES:
-        written = (ROOT / "aeroelastic_ros" / "nodes" / f"{name}.py").is_file()
-        why = launcher.missing(name)
-        assert (why is None) == written, (name, why)
-        if not written:
-            assert "not written yet" in why
+def test_every_node_is_installed():
+    """Every node's console script and module are in the venv: a broken install fails here (the
+    launcher itself would start the rest and report the missing one as skipped)."""
+    assert {n: launcher.missing(n) for n in launcher.NODES} == dict.fromkeys(launcher.NODES)
 
 
 def test_prefixed_output_environment_skip_and_clean_stop(tmp_path, cfg):
@@ -277,8 +273,6 @@ def test_main_with_the_real_pulse_injector(cfg, ros_env):
 
 def test_start_nodes_runs_simulator_and_injector_together(ros_env):
     """The API the main job uses: the real simulator accepts the injector's scheduled event."""
-    if launcher.missing("simulator"):
-        pytest.skip(f"simulator: {launcher.missing('simulator')}")
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_robustness_support import BIN, CONFIG, NODES, node_missing
+from test_robustness_support import BIN, CONFIG, NODES
 
 
 def _default_lines() -> list[str]:
@@ -66,8 +66,6 @@ BAD_VALUE = {  # node -> (key, value written in the file)
     "launcher": ("speed_m_s", ".inf"),
 }
 WING_NODES = ("simulator",)  # the nodes that read the wing parameters of '/**'
-CONFIG_KNOWN: dict = {}  # (node, kind) -> why it is a known defect (an xfail)
-FLAKY: set = set()  # non-strict xfails among CONFIG_KNOWN
 LAUNCHER_KINDS = ("broken", "unknown wing key", "bad value")  # the launcher reads the wing first
 
 
@@ -79,12 +77,7 @@ def _config_cases():
                 continue
             if node == "launcher" and kind not in LAUNCHER_KINDS:
                 continue
-            why = node_missing(node) if node != "launcher" else None
-            marks = [pytest.mark.skip(reason=why)] if why else []
-            if (node, kind) in CONFIG_KNOWN:
-                strict = (node, kind) not in FLAKY
-                marks.append(pytest.mark.xfail(strict=strict, reason=CONFIG_KNOWN[(node, kind)]))
-            out.append(pytest.param(node, kind, marks=marks, id=f"{node}-{kind}"))
+            out.append(pytest.param(node, kind, id=f"{node}-{kind}"))
     return out
 
 
@@ -108,14 +101,9 @@ def run_all(tmp: Path, env: dict, timeout: float = 90.0) -> dict:
     its children), then SIGKILL; its rc is 'running'."""
     if _RUNS:
         return _RUNS
-    todo = []
-    for param in _config_cases():
-        node, kind = param.values
-        if not any(m.name == "skip" for m in param.marks):
-            todo.append((node, kind))
-    # Those that may run to the timeout together. Every case should exit at once: the timeout
-    # only covers slow imports of four Pythons at a time on a loaded 2-core machine.
-    todo.sort(key=lambda c: c in CONFIG_KNOWN)
+    # Every case should exit at once: the timeout only covers slow imports of four Pythons at a
+    # time on a loaded 2-core machine.
+    todo = [param.values for param in _config_cases()]
     for i in range(0, len(todo), 4):  # four at a time on this 2-core machine
         procs = {}
         for node, kind in todo[i : i + 4]:

@@ -13,7 +13,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from test_robustness_faults import sim_status, stamps_ns
-from test_robustness_support import CONFIG, Probe, Proc, node_missing, ros_args, wait_for
+from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
 
 from aeroelastic_ros.nodes import qos
 
@@ -42,9 +42,8 @@ def test_restarted_simulator_is_picked_up_without_restarting_the_others(tmp_path
         "rerun_bridge": Proc(
             "rerun_bridge", ros_args(None, "mode:=save", f"rrd_path:={rrd}"), env, tmp_path
         ),  # fmt: skip
+        "flutter_monitor": Proc("flutter_monitor", ros_args(cfg), env, tmp_path),
     }
-    if not node_missing("flutter_monitor"):
-        others["flutter_monitor"] = Proc("flutter_monitor", ros_args(cfg), env, tmp_path)
 
     def bridge_received():
         st = pr.statuses("rerun_bridge: logging")
@@ -66,11 +65,10 @@ def test_restarted_simulator_is_picked_up_without_restarting_the_others(tmp_path
             sims.append(Proc("simulator", ros_args(cfg, "rate_factor:=2.0"), env, tmp_path, f"{i}"))
             wait_for(lambda: sim_status(pr).get("state") == "running", 60, f"simulator #{i}")
             b0, w0 = bridge_received(), written()
-            m0 = int(monitor_values().get("samples", 0)) if "flutter_monitor" in others else 0
+            m0 = int(monitor_values().get("samples", 0))
             wait_for(lambda b0=b0: bridge_received() > b0 + 500, 30, f"bridge fed by #{i}")
-            if "flutter_monitor" in others:
-                wait_for(lambda m0=m0: int(monitor_values().get("samples", 0)) > m0 + 500, 30,
-                         f"monitor fed by #{i}")  # fmt: skip
+            wait_for(lambda m0=m0: int(monitor_values().get("samples", 0)) > m0 + 500, 30,
+                     f"monitor fed by #{i}")  # fmt: skip
             # the recorder too: 4 telemetry topics at 2 kHz sim, so > 4000 is this simulator
             wait_for(lambda w0=w0: written() > w0 + 4000, 30, f"recorder fed by #{i}")
             assert sims[-1].stop() == 0 and "Traceback" not in sims[-1].err

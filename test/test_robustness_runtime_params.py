@@ -27,7 +27,6 @@ from test_robustness_support import (
     Probe,
     Proc,
     call,
-    node_missing,
     ros_args,
     wait_for,
 )
@@ -42,8 +41,6 @@ STATUS = {
     "recorder": "recorder: bag",
     "rerun_bridge": "rerun_bridge: logging",
 }
-# Known defects (reported): node -> reason; every bad value of that node is accepted.
-KNOWN: dict[str, str] = {}
 
 
 BUILTIN = {"use_sim_time", "start_type_description_service"}  # rclpy's own
@@ -93,8 +90,7 @@ def system(tmp_path_factory):
     probe.subscribe("/wing/joint_states", JointState, qos.SENSOR)
     try:
         for n in NODES:
-            if not node_missing(n):
-                procs[n] = Proc(n, ros_args(cfg, *extra.get(n, [])), env, tmp)
+            procs[n] = Proc(n, ros_args(cfg, *extra.get(n, [])), env, tmp)
         for n in procs:
             wait_for(lambda n=n: probe.statuses(STATUS[n]) or procs[n].poll() is not None, 60,
                      f"{n} diagnostics")  # fmt: skip
@@ -122,13 +118,7 @@ def bad_values(node: str, name: str, ptype: int) -> list:
 
 
 def _runtime_cases():
-    out = []
-    for n in NODES:
-        marks = [pytest.mark.skip(reason=node_missing(n))] if node_missing(n) else []
-        if n in KNOWN:
-            marks.append(pytest.mark.xfail(strict=True, reason=KNOWN[n]))
-        out.append(pytest.param(n, marks=marks, id=n))
-    return out
+    return [pytest.param(n, id=n) for n in NODES]
 
 
 @pytest.mark.parametrize("node", _runtime_cases())

@@ -11,7 +11,7 @@ import subprocess
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from test_robustness_support import CONFIG, NODES, Probe, Proc, node_missing, ros_args, wait_for
+from test_robustness_support import CONFIG, NODES, Probe, Proc, ros_args, wait_for
 
 from aeroelastic_ros.nodes import qos
 
@@ -49,8 +49,7 @@ def test_every_node_stops_cleanly_on_a_signal(sig, tmp_path):
     procs = {}
     try:
         for n in NODES:
-            if not node_missing(n):
-                procs[n] = Proc(n, ros_args(CONFIG / "default.yaml", *extra[n]), env, tmp_path)
+            procs[n] = Proc(n, ros_args(CONFIG / "default.yaml", *extra[n]), env, tmp_path)
         for n, p in procs.items():
             wait_for(lambda n=n, p=p: pr.statuses(STATUS[n]) or p.poll() is not None, 60,
                      f"{n} running")  # fmt: skip
@@ -125,9 +124,7 @@ def test_a_signal_at_any_moment_of_start_up_stops_a_node_cleanly(sig, offset_s, 
         "rerun_bridge": ["mode:=save", f"rrd_path:={tmp_path / 'run.rrd'}"],
     }
     procs = {
-        n: Proc(n, ros_args(CONFIG / "default.yaml", *a), env, tmp_path)
-        for n, a in extra.items()
-        if not node_missing(n)
+        n: Proc(n, ros_args(CONFIG / "default.yaml", *a), env, tmp_path) for n, a in extra.items()
     }
     sent = {}
     try:

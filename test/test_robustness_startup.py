@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_robustness_support import BIN, CONFIG, NODES, node_missing
+from test_robustness_support import BIN, CONFIG, NODES
 
 HERE = Path(__file__).resolve()
 NaN_INF = ("nan", "inf", "-inf")
@@ -260,7 +260,7 @@ def results_for(node: str, tmp: Path, env: dict) -> dict:
     tmp.mkdir(parents=True, exist_ok=True)
     from concurrent.futures import ThreadPoolExecutor
 
-    names = [n for n in NODES if not node_missing(n)]
+    names = list(NODES)
     keys = {n: cases(n) for n in names}
     jobs = {n: [args_for(n, form, p, v, tmp) for form, p, v, _ in keys[n]] for n in names}
     with ThreadPoolExecutor(len(names)) as pool:
@@ -282,28 +282,12 @@ def node_lines(log: str) -> list[str]:
     return [ln for ln in plain if ln.strip() and not FASTDDS_LOG.search(ln)]
 
 
-# Known defects (reported): (node, param or "*", value or "*") -> reason.
-# ("simulator", "dt", "abc") was one while default.yaml named its sections exactly ('simulator:'):
-# rcl prefers such a section to any -p. Its sections are '/**/simulator:' now, which a later -p
-# overrides, so the bad value reaches the node and is refused.
-KNOWN: dict = {}
-
-
 def _param_cases():
     out = []
     for node in NODES:
-        why = node_missing(node)
-        if why:
-            out.append(pytest.param(node, "", "-", "-", "-", marks=pytest.mark.skip(reason=why)))
-            continue
         for form, param, value, what in cases(node):
-            marks = []
-            for key in ((node, param, value), (node, param, "*"), (node, "*", value)):
-                if key in KNOWN and (node != "simulator" or form == "file"):
-                    marks = [pytest.mark.xfail(strict=True, reason=KNOWN[key])]
-                    break
             cid = f"{node}-{form + '-' if form else ''}{param}={value}"
-            out.append(pytest.param(node, form, param, value, what, marks=marks, id=cid))
+            out.append(pytest.param(node, form, param, value, what, id=cid))
     return out
 
 
@@ -349,8 +333,6 @@ def test_entry_points_refuse_a_bad_value_in_one_line(tmp_path, ros_env):
         ("rerun_bridge", ["-p", "mode:=bogus"]),
         ("flutter_monitor", ["-p", "zeta_threshold:=nan"]),
     ):
-        if node_missing(node):
-            continue
         r = subprocess.run([str(BIN / node), "--ros-args", *args], env=ros_env,
                            capture_output=True, text=True, timeout=30)  # fmt: skip
         assert r.returncode == 2, (node, r.returncode, r.stderr[-1500:])

@@ -21,13 +21,6 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
 
 
-def node_missing(name: str) -> str | None:
-    """Why node ``name`` cannot run here (its module not written yet), else None."""
-    from aeroelastic_ros.launcher import missing
-
-    return missing(name)
-
-
 def wait_for(cond, timeout: float, what: str):
     """Poll ``cond`` until truthy; AssertionError naming ``what`` after ``timeout`` s."""
     end = time.monotonic() + timeout

@@ -43,41 +43,22 @@ def _xfail(obj) -> str | None:
 def startup_rows():
     import test_robustness_startup as t
 
-    from aeroelastic_ros.launcher import missing
-
     rows = []
     for node in t.NODES:
-        if missing(node):
-            rows.append([node, "(all)", "-", f"not run: {missing(node)}"])
-            continue
         grouped: dict = {}
         for form, param, value, what in t.cases(node):
             grouped.setdefault((form, param), []).append((value, what))
         for (form, param), vals in grouped.items():
-            known = [t.KNOWN.get(k) for k in ((node, param, v) for v, _ in vals)]
-            known = [k for k in known if k and (node != "simulator" or form == "file")]
-            outcome = f"DEFECT (xfail): {known[0]}" if known else OK_START
             name = f"{param} ({form})" if form else param
-            rows.append([node, name, ", ".join(f"`{v}`" for v, _ in vals), outcome])
+            rows.append([node, name, ", ".join(f"`{v}`" for v, _ in vals), OK_START])
     return rows
 
 
 def config_rows():
     import test_robustness_config as t
 
-    rows = []
-    for p in t._config_cases():
-        node, kind = p.values
-        skip = [m for m in p.marks if m.name == "skip"]
-        xf = [m for m in p.marks if m.name == "xfail"]
-        if skip:
-            outcome = f"not run: {skip[0].kwargs.get('reason')}"
-        elif xf:
-            outcome = f"DEFECT (xfail): {xf[0].kwargs['reason']}"
-        else:
-            outcome = "refused: exit 2, one line with the key and its line, nothing started"
-        rows.append([node, kind, outcome])
-    return rows
+    ok = "refused: exit 2, one line with the key and its line, nothing started"
+    return [[*p.values, ok] for p in t._config_cases()]
 
 
 def input_rows():
@@ -89,18 +70,9 @@ def input_rows():
 def runtime_rows():
     import test_robustness_runtime_params as t
 
-    rows = []
-    for p in t._runtime_cases():
-        (node,) = p.values
-        xf = [m for m in p.marks if m.name == "xfail"]
-        outcome = (
-            f"DEFECT (xfail): {xf[0].kwargs['reason']}"
-            if xf
-            else "each refused with a one-line reason; old values kept; node still publishing"
-        )
-        rows.append([node, "every listed parameter: the start-up values above, a wrong type, "
-                     "NaN/inf for doubles", outcome])  # fmt: skip
-    return rows
+    ok = "each refused with a one-line reason; old values kept; node still publishing"
+    return [[*p.values, "every listed parameter: the start-up values above, a wrong type, "
+             "NaN/inf for doubles", ok] for p in t._runtime_cases()]  # fmt: skip
 
 
 def event_rows():
