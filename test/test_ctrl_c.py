@@ -12,7 +12,8 @@ import os
 import signal
 import time
 
-from test_robustness_support import Proc, ros_args, wait_for
+from helpers import wait_for
+from test_robustness_support import Proc, ros_args
 
 from aeroelastic_ros.bag.layout import metadata_path
 

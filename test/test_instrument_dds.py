@@ -13,12 +13,12 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
+from helpers import wait_for
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -40,16 +40,6 @@ def exe(name: str) -> str:
     return shutil.which(name) or os.path.join(BIN, name)
 
 
-def wait_for(cond, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
 class Director:
     """The test director: a real rclpy node talking to the nodes' public interfaces only."""
 
@@ -64,7 +54,7 @@ class Director:
         n.create_subscription(String, "/wing/config", self._on_config, qos.LATCHED)
         n.create_subscription(Clock, "/clock", self._on_clock, qos.CLOCK)
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
-        n.create_subscription(String, "/wing/event_feedback", self._on_fb, qos.EVENTS)
+        self.sub_fb = n.create_subscription(String, "/wing/event_feedback", self._on_fb, qos.EVENTS)
         n.create_subscription(
             Vector3Stamped, "/wing/flutter_prediction", self._on_pred, qos.LATCHED
         )
@@ -208,7 +198,11 @@ def test_the_sweep_over_dds_predicts_the_flutter_speed_before_it_ends(nodes, con
         ("/wing/joint_states", 1),
     ):  # volatile topics: every reader must be there
         wait_for(lambda t=topic, n=n: len(graph(t)) >= n, 20.0, f"{n} readers of {topic}")
-    time.sleep(0.5)  # discovered is not yet matched: give the writers a moment
+    # discovered is not yet matched: the director's blasts reach the simulator and the monitor,
+    # and the simulator's feedback reaches the director (a test point whose samples the monitor
+    # still lost is flown again below)
+    wait_for(lambda: director.pub_events.get_subscription_count() >= 2, 20.0, "events matched")
+    wait_for(lambda: director.sub_fb.get_publisher_count() >= 1, 20.0, "feedback matched")
     assert director.params.wait_for_services(timeout_sec=10.0)
     repeats = 0
     for i, f in enumerate(FRACTIONS):

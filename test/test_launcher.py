@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import wait_for
 
 from aeroelastic_ros import launcher
 from aeroelastic_ros.nodes.spinner import Spinner
@@ -51,15 +52,6 @@ def fake_bin(tmp_path, **modes) -> Path:
         p.write_text(FAKE.format(python=sys.executable, mode=mode))
         p.chmod(0o755)
     return d
-
-
-def wait_for(pred, timeout=15.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return pred()
 
 
 @pytest.fixture
@@ -101,7 +93,7 @@ def test_prefixed_output_environment_skip_and_clean_stop(tmp_path, cfg):
     try:
         assert launch.names == ["pulse_injector", "simulator"]  # the clock source last
         assert "not found" in launch.skipped["recorder"]
-        assert wait_for(lambda: out.getvalue().count("ready") == 2), out.getvalue()
+        wait_for(lambda: out.getvalue().count("ready") == 2, 15.0, out.getvalue)
         assert launch.alive()
         own_files = {str(f): yaml.safe_load(f.read_text()) for f in Path(launch.tmp).glob("*")}
     finally:
@@ -127,7 +119,7 @@ def test_a_discovery_range_set_by_the_user_is_kept(tmp_path, cfg):
     out = io.StringIO()
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET")
     with launcher.start_nodes(cfg, ["simulator"], env=env, bin_dir=bin_dir, output=out) as launch:
-        assert wait_for(lambda: "ready" in out.getvalue())
+        wait_for(lambda: "ready" in out.getvalue(), 15.0, out.getvalue)
         assert launch.alive()
     assert "[simulator] env SUBNET" in out.getvalue()
 
@@ -142,7 +134,7 @@ def test_children_ignoring_sigint_are_escalated_and_counted_as_failed(tmp_path, 
         output=out,
         ready_timeout=1.0,
     )
-    assert wait_for(lambda: out.getvalue().count("ready") == 3), out.getvalue()
+    wait_for(lambda: out.getvalue().count("ready") == 3, 15.0, out.getvalue)
     # The fakes never join the ROS graph: the simulator starts after the wait gives up.
     lines = out.getvalue().splitlines()
     waited = lines.index("[launcher] not on the ROS graph yet: flutter_monitor, recorder")
@@ -296,8 +288,8 @@ def test_start_nodes_runs_simulator_and_injector_together(ros_env):
     )
     try:
         key = "pulse_injector: events"
-        ok = wait_for(lambda: seen.get(key, {}).get("accepted") == "1", timeout=30.0)
-        assert ok, (seen, out.getvalue()[-3000:])
+        wait_for(lambda: seen.get(key, {}).get("accepted") == "1", 30.0,
+                 lambda: f"an accepted event: {seen} {out.getvalue()[-3000:]}")  # fmt: skip
         assert launch.alive(), out.getvalue()[-3000:]
         assert seen[key]["sent"] == "1" and seen[key]["refused"] == "0"
     finally:

@@ -10,7 +10,8 @@ import os
 import subprocess
 
 import pytest
-from test_robustness_support import NODES, Probe, Proc, call, one_line_error, wait_for
+from helpers import wait_for
+from test_robustness_support import NODES, Probe, Proc, call, one_line_error
 
 from aeroelastic_ros.model.params import make_wing
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import wait_for
 from test_injector_core import ROWS
 
 from aeroelastic_ros import contracts as events
@@ -161,15 +162,6 @@ class Probe:
         self.context.try_shutdown()
 
 
-def wait_for(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return pred()
-
-
 @pytest.fixture(scope="module")
 def probe():
     p = Probe()
@@ -191,14 +183,15 @@ def injector(tmp_path, ros_env, probe):
         proc = subprocess.Popen(cmd, env=ros_env, stdout=log, stderr=subprocess.STDOUT)
         procs.append((proc, log))
         node = probe.node
-        ok = wait_for(
+        wait_for(
             lambda: (
                 node.count_publishers("/wing/events") >= 1
                 and (node.count_subscribers("/clock") >= 1 or not sim_time)  # rclpy's follower
                 and node.count_subscribers("/wing/event_feedback") >= 1
-            )
+            ),
+            10.0,
+            "pulse_injector on the graph",
         )
-        assert ok, "pulse_injector did not appear on the graph"
         return proc
 
     yield start
@@ -228,13 +221,15 @@ def _parsed(probe):
 def test_schedule_events_follow_the_sim_clock(injector, probe):
     rows = ROWS  # the Dispatcher's own test (test_injector_core) walks the same clock
     injector(_params(send_ahead_s=1.0, **_schedule(*rows)))
-    time.sleep(1.0)  # no /clock yet: nothing may be sent although the first event is due
+    # no /clock yet: nothing may be sent although the first event is due (the 1 s is the check)
+    time.sleep(1.0)
     assert probe.received() == []
     n_before = 0
     for clock, n_due in [(0.0, 1), (3.9, 1), (4.0, 2), (5.0, 3), (6.0, 4), (7.0, 5)]:
         probe.set_clock(clock)
-        assert wait_for(lambda n=n_due: len(probe.received()) >= n), (clock, probe.received())
-        if n_due == n_before:  # nothing new is due: hold the clock and make sure
+        wait_for(lambda n=n_due: len(probe.received()) >= n, 10.0,
+                 lambda n=n_due, c=clock: f"{n} at clock {c}: {probe.received()}")  # fmt: skip
+        if n_due == n_before:  # nothing new is due: hold the clock, nothing may come in 0.5 s
             time.sleep(0.5)
         assert len(probe.received()) == n_due, (clock, probe.received())
         n_before = n_due
@@ -247,23 +242,25 @@ def test_schedule_events_follow_the_sim_clock(injector, probe):
         assert clock_at_receipt >= t - 1.0  # never sent before start - send_ahead_s
     # The last one is already past when the clock jumps to 9.5: skipped, counted, not sent.
     probe.set_clock(9.5)
-    assert wait_for(
-        lambda: probe.diag.get("pulse_injector: events", (0, "", {}))[2].get("skipped") == "1"
+    wait_for(
+        lambda: probe.diag.get("pulse_injector: events", (0, "", {}))[2].get("skipped") == "1",
+        10.0,
+        "skipped = 1",
     )
     assert len(probe.received()) == 5
     # The clock jumps back (a restarted simulator): the schedule is re-armed with fresh ids.
     probe.set_clock(0.0)
-    assert wait_for(lambda: len(probe.received()) >= 6)
+    wait_for(lambda: len(probe.received()) >= 6, 10.0, "the re-armed event")
     ids = [ev.id for _, ev in _parsed(probe)]
     assert len(set(ids)) == len(ids) == 6
     assert _parsed(probe)[5][1].t_start == 0.5
     key = "pulse_injector: events"
-    assert wait_for(lambda: probe.diag[key][2]["sent"] == "6"), probe.diag[key]
+    wait_for(lambda: probe.diag[key][2]["sent"] == "6", 10.0, lambda: f"sent 6: {probe.diag[key]}")
 
 
 def _call(node, client, request, timeout=10.0):
     fut = client.call_async(request)
-    assert wait_for(fut.done, timeout), "service call timed out"
+    wait_for(fut.done, timeout, "the service response")
     return fut.result()
 
 
@@ -298,7 +295,8 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
         clock = k * 0.125
         probe.set_clock(clock)
         due = [0.5 * n for n in range(1, 10) if 0.5 * n - 0.25 <= clock]
-        assert wait_for(lambda d=due: len(probe.received()) >= len(d)), (clock, due)
+        wait_for(lambda d=due: len(probe.received()) >= len(d), 10.0,
+                 f"events {due} at clock {clock}")  # fmt: skip
         got = _parsed(probe)
         assert [ev.t_start for _, ev in got] == due, clock
     for c, ev in got:
@@ -312,7 +310,7 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     ev = events.parse_event(r.message)
     assert ev.kind == "gust_traveling" and ev.amplitude == -0.3 and ev.tau_w == 0.3
     assert ev.t_start == pytest.approx(clock + 0.05, abs=1e-9)
-    assert wait_for(lambda: any(e.id == ev.id for _, e in _parsed(probe)))
+    wait_for(lambda: any(e.id == ev.id for _, e in _parsed(probe)), 10.0, "the fired event")
     ids = [e.id for _, e in _parsed(probe)]
     assert len(ids) == len(set(ids))
 
@@ -324,7 +322,7 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     node_pub.publish(String(data=refusal))
     node_pub.publish(String(data="{not json"))
     key = "pulse_injector: events"
-    assert wait_for(lambda: probe.diag.get(key, (0, "", {}))[2].get("refused") == "1")
+    wait_for(lambda: probe.diag.get(key, (0, "", {}))[2].get("refused") == "1", 10.0, "refused = 1")
     level, message, values = probe.diag[key]
     assert level == DiagnosticStatus.WARN and "refused" in message
     assert values["accepted"] == "0"
@@ -336,12 +334,12 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     def set_(params, atomic=False):
         call = pc.set_parameters_atomically if atomic else pc.set_parameters
         fut = call(params)
-        assert wait_for(fut.done)
+        wait_for(fut.done, 10.0, "set_parameters")
         return fut.result().results if not atomic else [fut.result().result]
 
     def get(name):
         fut = pc.get_parameters([name])
-        assert wait_for(fut.done)
+        wait_for(fut.done, 10.0, "get_parameters")
         values = fut.result().values
         return parameter_value_to_python(values[0]) if values else None
 
@@ -370,7 +368,7 @@ def test_periodic_on_demand_feedback_and_runtime_parameters(injector, probe):
     assert res.successful, res.reason
     assert list(get("schedule_kind")) == ["sonic_boom"] and get("period_s") == 0.0
     probe.set_clock(2.75)
-    assert wait_for(lambda: any(e.kind == "sonic_boom" for _, e in _parsed(probe)))
+    wait_for(lambda: any(e.kind == "sonic_boom" for _, e in _parsed(probe)), 10.0, "the boom")
     new = [e for _, e in _parsed(probe)[n_before:]]
     assert [(e.kind, e.t_start, e.tau_p) for e in new] == [("sonic_boom", 3.0, 12.0)]
 
@@ -382,14 +380,14 @@ def test_without_sim_time_events_go_out_without_t_start(injector, probe, tmp_pat
     from std_srvs.srv import Trigger
 
     injector(_params(**_schedule(("gust_sharp", 1.0, 0.5, 1.0, 1.0))), sim_time=False)
-    assert wait_for(lambda: len(probe.received()) == 1)
+    wait_for(lambda: len(probe.received()) == 1, 10.0, "the scheduled event")
     log = (tmp_path / "injector.log").read_text()
     assert "wall time starts: /wing/events has a subscriber" in log, log
     fire = probe.node.create_client(Trigger, "/pulse_injector/fire")
     assert fire.wait_for_service(timeout_sec=10.0)
     r = _call(probe.node, fire, Trigger.Request())
     assert r.success, r.message
-    assert wait_for(lambda: len(probe.received()) == 2)
+    wait_for(lambda: len(probe.received()) == 2, 10.0, "the fired event")
     (_, first), (_, second) = _parsed(probe)
     assert (first.kind, first.amplitude, first.t_start) == ("gust_sharp", 0.5, None)
     assert (second.kind, second.t_start) == ("blast", None) and second.id != first.id

@@ -11,9 +11,10 @@ import sys
 import time
 
 import yaml
+from helpers import wait_for
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from test_robustness_support import Proc, ros_args, wait_for
+from test_robustness_support import Proc, ros_args
 
 from aeroelastic_ros.bag.layout import metadata_path, storage_file
 

@@ -19,8 +19,9 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
+from helpers import wait_for
 from std_msgs.msg import String
-from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
+from test_robustness_support import CONFIG, Probe, Proc, ros_args
 
 from aeroelastic_ros.nodes import qos
 

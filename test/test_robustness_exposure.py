@@ -19,7 +19,8 @@ from pathlib import Path
 
 import pytest
 import yaml
-from test_robustness_support import ROOT, Proc, ros_args, wait_for
+from helpers import wait_for
+from test_robustness_support import ROOT, Proc, ros_args
 
 PACKAGE = ROOT / "aeroelastic_ros"
 SOURCES = sorted(PACKAGE.rglob("*.py")) + [ROOT / "launch" / "demo.launch.py"]
@@ -267,8 +268,13 @@ def test_bridge_in_serve_mode_listens_on_loopback_only(tmp_path, ros_env):
             return tcp if any(p == port for _, _, p in tcp) else None
 
         tcp = wait_for(listening, 40, f"rerun listening on {port}")
-        time.sleep(1.0)  # anything else the server opens after its first port
-        tcp = [s for s in sockets_of(bridge.pid) if s[0].startswith("tcp")]
+        # anything else the server opens after its first port: every listener seen during 1 s
+        # (the window is the check, not a wait for something)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            assert all(addr in ("127.0.0.1", "::1") for _, addr, _ in tcp), tcp
+            time.sleep(0.05)
+            tcp = [s for s in sockets_of(bridge.pid) if s[0].startswith("tcp")]
         assert tcp and all(addr in ("127.0.0.1", "::1") for _, addr, _ in tcp), tcp
         ss = subprocess.run(["ss", "-ltnp"], capture_output=True, text=True)
         if ss.returncode == 0:  # the same seen by ss
@@ -309,7 +315,9 @@ def test_launched_nodes_bind_their_dds_ports_on_loopback_only(tmp_path, ros_env)
             s = [x for x in sockets_of(proc.pid) if x[0].startswith("udp") and x[2] in ports]
             return s if len(s) >= 2 else None  # participant's metatraffic and user unicast
 
-        time.sleep(2.0)  # every participant of the node up
+        # the node's first log line comes after its participant, publishers and subscriptions
+        wait_for(lambda: "[simulator] [INFO]" in out.read_text() or proc.poll() is not None, 40,
+                 "the simulator's first log line")  # fmt: skip
         udp = wait_for(bound, 40, "the simulator's DDS sockets")
         assert all(addr == "127.0.0.1" for _, addr, _ in udp), udp
     finally:

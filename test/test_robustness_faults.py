@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from helpers import wait_for
 from sensor_msgs.msg import JointState
-from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
+from test_robustness_support import CONFIG, Probe, Proc, ros_args
 
 from aeroelastic_ros.nodes import qos
 

@@ -27,8 +27,9 @@ import time
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import wait_for
 from std_msgs.msg import String
-from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
+from test_robustness_support import CONFIG, Probe, Proc, ros_args
 
 from aeroelastic_ros.nodes import qos
 

@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import math
 import os
-import time
 
 import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
+from helpers import wait_for
+from test_robustness_support import CONFIG, Probe, Proc, ros_args
 
 from aeroelastic_ros.model import build, make_wing
 from aeroelastic_ros.model.flutter import flutter
@@ -100,6 +100,11 @@ def sim_values(pr) -> dict:
     return {kv.key: kv.value for kv in st[-1].values} if st else {}
 
 
+def recorder_values(pr) -> dict:
+    st = pr.statuses("recorder: bag")
+    return {kv.key: kv.value for kv in st[-1].values} if st else {}
+
+
 def finite_fields(msg, path="") -> list[str]:
     """Paths of the non-finite floats in a decoded message (any nesting)."""
     bad = []
@@ -154,7 +159,9 @@ def test_no_nan_on_any_topic_or_in_the_bag(case, ros, tmp_path, ros_env):
         telemetry = ("joint_states", "phase", "load_factor", "aero_load")
         wait_for(lambda: all(f"recording /wing/{t} " in rec.err for t in telemetry), 30,
                  "the recorder subscribed to the telemetry")  # fmt: skip
-        time.sleep(0.5)  # and its subscriptions matched: a kick grows to the limit in ~1 s
+        # and its subscriptions matched (a kick grows to the limit in ~1 s): it has received each
+        wait_for(lambda: all(int(recorder_values(pr).get(f"{t}_received", 0)) > 0
+                             for t in telemetry), 30, "the telemetry at the recorder")  # fmt: skip
         n_before = len(pr.statuses("simulator: integration"))
         pr.event(id="kick", kind="blast", amplitude=0.01, tau_p=15.0)
 
@@ -168,7 +175,8 @@ def test_no_nan_on_any_topic_or_in_the_bag(case, ros, tmp_path, ros_env):
         t_kick = float(sim_values(pr).get("sim_time_s", 0.0))
         wait_for(stopped_or_long, 60, f"a stop or {limit_s} s of sim time")
         status = pr.statuses("simulator: integration")[-1]
-        time.sleep(1.0)  # the recorder writes what is in flight
+        # no wait for what is in flight: the recorder stops after the simulator, and its close()
+        # takes what DDS still delivers (until 50 ms without a message)
     finally:
         pr.close()
         codes = {p.name: p.stop() for p in (sim, rec) if p is not None}

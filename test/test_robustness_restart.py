@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import wait_for
 from test_robustness_faults import sim_status, stamps_ns
-from test_robustness_support import CONFIG, Probe, Proc, ros_args, wait_for
+from test_robustness_support import CONFIG, Probe, Proc, ros_args
 
 from aeroelastic_ros.nodes import qos
 

@@ -16,20 +16,13 @@ import pytest
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
+from helpers import wait_for
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 from test_robustness_startup import cases
-from test_robustness_support import (
-    CONFIG,
-    NODES,
-    Probe,
-    Proc,
-    call,
-    ros_args,
-    wait_for,
-)
+from test_robustness_support import CONFIG, NODES, Probe, Proc, call, ros_args
 
 from aeroelastic_ros.model.config import _Loader
 from aeroelastic_ros.nodes import qos

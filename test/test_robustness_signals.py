@@ -11,7 +11,8 @@ import subprocess
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from test_robustness_support import CONFIG, NODES, Probe, Proc, ros_args, wait_for
+from helpers import wait_for
+from test_robustness_support import CONFIG, NODES, Probe, Proc, ros_args
 
 from aeroelastic_ros.nodes import qos
 

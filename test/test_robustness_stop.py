@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 
 import pytest
-from test_robustness_support import CONFIG, NODES, Proc, ros_args, wait_for
+from helpers import wait_for
+from test_robustness_support import CONFIG, NODES, Proc, ros_args
 
 BIN = Path(sys.executable).parent
 BASELINE_RUN = "35 s after one SIGINT nothing had moved, five nodes at ~2 cores; a second gave "

@@ -15,21 +15,12 @@ import threading
 import time
 from pathlib import Path
 
+from helpers import wait_for
+
 BIN = Path(sys.executable).parent
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
-
-
-def wait_for(cond, timeout: float, what: str):
-    """Poll ``cond`` until truthy; AssertionError naming ``what`` after ``timeout`` s."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 class Proc:

@@ -12,7 +12,8 @@ import signal
 from pathlib import Path
 
 import pytest
-from test_robustness_support import CONFIG, Probe, Proc, wait_for
+from helpers import wait_for
+from test_robustness_support import CONFIG, Probe, Proc
 
 from aeroelastic_ros.flight_report import least_damped
 from aeroelastic_ros.model import make_wing
