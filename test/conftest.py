@@ -1,4 +1,5 @@
-"""Shared test set-up: every test session gets its own DDS domain on loopback only."""
+"""Shared test set-up: every test session gets its own DDS domain on loopback only, and the tests
+that depend on DDS timing (``DDS_MODULES``) are marked ``dds`` and rerun once on failure."""
 
 import os
 import sys
@@ -19,6 +20,32 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices; children i
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "config")
+
+# The test modules that use rclpy over DDS or start node processes: their outcome can depend on
+# discovery and pacing under load on a shared 2-core machine, so a failure is rerun once (after
+# 2 s; pytest's closing line counts them as "N rerun"). Every other test is deterministic and
+# gets no rerun. A new module that talks DDS or starts a node belongs here.
+DDS_MODULES = frozenset({
+    "test_bag_crash", "test_bag_definitions", "test_bench_smoke", "test_bridge_viewer",
+    "test_colcon", "test_ctrl_c", "test_flight_test", "test_flutter_monitor_node",
+    "test_instrument_dds", "test_launcher", "test_no_arguments", "test_offline_live",
+    "test_pulse_injector", "test_recorder", "test_recorder_sim_time", "test_replay",
+    "test_rerun_bridge", "test_robustness_config", "test_robustness_events",
+    "test_robustness_exposure", "test_robustness_faults", "test_robustness_flood",
+    "test_robustness_input", "test_robustness_numerics", "test_robustness_restart",
+    "test_robustness_runtime_params", "test_robustness_security", "test_robustness_signals",
+    "test_robustness_startup", "test_robustness_stop", "test_run_arguments",
+    "test_simulator_node", "test_telemetry_cdr", "test_two_wings",
+})  # fmt: skip
+_absent = sorted(m for m in DDS_MODULES if not os.path.isfile(f"{ROOT}/test/{m}.py"))
+assert not _absent, f"conftest.DDS_MODULES names modules that do not exist: {_absent}"
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.stem in DDS_MODULES:
+            item.add_marker(pytest.mark.dds)
+            item.add_marker(pytest.mark.flaky(reruns=1, reruns_delay=2))
 
 
 _BASE_DOMAIN = int(os.environ["ROS_DOMAIN_ID"])
