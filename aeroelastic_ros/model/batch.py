@@ -148,3 +148,6 @@ def _real_modal_basis(lam, Vec):
     real, pairs = lam.imag == 0, lam.imag > 0  # LAPACK returns real eigenvalues exactly real
     T = np.hstack([Vec[:, real].real, Vec[:, pairs].real, Vec[:, pairs].imag])
     return np.ascontiguousarray(T), lam[real].real, lam[pairs]
+
+
+__all__ = ["History", "simulate", "simulate_stepwise"]

@@ -176,3 +176,14 @@ def parse_set(items) -> dict:
         except yaml.YAMLError:
             raise ValueError(f"--set '{item}': value is not a scalar") from None
     return out
+
+
+__all__ = [
+    "ConfigError",
+    "read_text",
+    "read_sections",
+    "param_lines",
+    "wing_values",
+    "load_wing",
+    "parse_set",
+]

@@ -140,3 +140,6 @@ class Crossing:
             if root is not None:
                 return root
         return self.full()
+
+
+__all__ = ["V_MAX", "XTOL", "RTOL", "SpeedPolynomial", "growth_of", "Root", "bracket", "Crossing"]

@@ -251,3 +251,17 @@ def flutter(wing: Wing, method: str = "statespace", **kw) -> FlutterResult:
     if method not in METHODS:
         raise ValueError(f"parameter 'method' = {method!r} is invalid: allowed {sorted(METHODS)}")
     return METHODS[method](wing, **kw)
+
+
+__all__ = [
+    "Branches",
+    "FlutterResult",
+    "statespace_branches",
+    "flutter_statespace",
+    "pk_branches",
+    "flutter_pk",
+    "k_method",
+    "divergence_speed",
+    "METHODS",
+    "flutter",
+]

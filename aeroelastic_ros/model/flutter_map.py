@@ -232,3 +232,14 @@ def flutter_map(wing: Wing, axes: list[Axis], method: str = "statespace") -> Flu
     raise ValueError(
         f"parameter 'method' = {method!r} is invalid for a map: allowed pk, statespace"
     )
+
+
+__all__ = [
+    "Axis",
+    "Point",
+    "FlutterMap",
+    "grid_wings",
+    "traversal",
+    "statespace_map",
+    "flutter_map",
+]

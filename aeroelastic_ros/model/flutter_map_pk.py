@@ -86,3 +86,6 @@ def pk_map(wing: Wing, axes) -> FlutterMap:
         axes=list(axes), method="pk", points=points,
         extra={"statespace": {"continued": ss.continued, "full": ss.full}},
     )  # fmt: skip
+
+
+__all__ = ["continued_pk", "pk_map"]

@@ -124,3 +124,6 @@ def zw_prediction(V, beta1, omega1, beta2, omega2, V_max_factor=3.0, n_boot: int
     Fn = F[ok] / np.max(np.abs(F[ok]))
     r, lo, hi = _fit_root(q, Fn, 2, q.max(), (V_max_factor * V[ok].max()) ** 2, n_boot, seed)
     return Prediction(float(np.sqrt(r)), float(np.sqrt(lo)), float(np.sqrt(hi)), "zw", int(q.size))
+
+
+__all__ = ["Prediction", "zw_margin", "first_roots_above", "damping_extrapolation", "zw_prediction"]

@@ -45,3 +45,6 @@ def aero_matrix_theodorsen(wing: Wing, k: float, exact: bool = True) -> np.ndarr
     """Q(ik) with Theodorsen's exact C(k) (or Jones's approximation) at reduced frequency k."""
     C_k = theodorsen(k) if exact else theodorsen_jones(1j * k)
     return aero_matrix(wing, 1j * k, complex(C_k))
+
+
+__all__ = ["aero_matrix", "aero_matrix_theodorsen"]

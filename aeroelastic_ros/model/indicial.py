@@ -72,3 +72,17 @@ def gust_indicial(tau_w: float = 1.0) -> GustIndicial:
     A = tau_w * KUSSNER_PSI + (1.0 - tau_w) * JONES_PSI
     b = tau_w * KUSSNER_EPS + (1.0 - tau_w) * JONES_EPS
     return GustIndicial(A=A, b=b)
+
+
+__all__ = [
+    "JONES_PSI",
+    "JONES_EPS",
+    "KUSSNER_PSI",
+    "KUSSNER_EPS",
+    "wagner_jones",
+    "kussner",
+    "theodorsen",
+    "theodorsen_jones",
+    "GustIndicial",
+    "gust_indicial",
+]

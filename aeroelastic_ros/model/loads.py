@@ -232,3 +232,6 @@ class LoadSet:
 
     def __bool__(self) -> bool:
         return bool(self.loads)
+
+
+__all__ = ["Piece", "Load", "Blast", "Gust1Cos", "GustSharp", "LoadSet"]

@@ -74,3 +74,6 @@ def integrals() -> dict:
         "h": float(w @ fh),
         "a": float(w @ fa),
     }
+
+
+__all__ = ["BETA1", "f_h", "f_alpha", "shapes", "span_quadrature", "integrals"]

@@ -376,3 +376,16 @@ def make_wing(values: dict) -> Wing:
         station=v["station"], beta_xi=v["cubic_plunge"], beta_alpha=v["cubic_pitch"], b=b,
         omega_alpha=om_a, rho=rho, form=form, values=v,
     )  # fmt: skip
+
+
+__all__ = [
+    "G0",
+    "Spec",
+    "SPECS",
+    "STRUCTURE",
+    "EMBEDDED",
+    "form_of",
+    "Wing",
+    "lift_slope",
+    "make_wing",
+]

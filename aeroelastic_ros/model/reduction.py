@@ -54,3 +54,6 @@ def reduction(wing: Wing) -> Reduction:
         chi_r2=wing.x_alpha * I["ha"] / (r2 * I["aa"]),
         blast=I["h"] / I["hh"],
     )
+
+
+__all__ = ["Reduction", "reduction"]

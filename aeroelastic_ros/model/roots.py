@@ -59,3 +59,6 @@ def brent(f, a: float, b: float, xtol: float = 2e-12, rtol: float = RTOL, maxite
         b += d if abs(d) > tol else math.copysign(tol, m)
         fb = float(f(b))
     raise ValueError(f"brent: no convergence in {maxiter} iterations on [{a:g}, {b:g}]")
+
+
+__all__ = ["RTOL", "brent"]

@@ -237,3 +237,6 @@ def _assemble(wing: Wing, ae: Aero, tau_w: float) -> StateSpace:
     return StateSpace(
         wing=wing, aero=ae, tau_w=tau_w, A=A, B=B, C=C, D=D, y0=y0, B_nl=B_nl, D_nl=D_nl
     )
+
+
+__all__ = ["OUTPUTS", "Aero", "aero_operator", "StateSpace", "structural", "build"]

@@ -68,3 +68,6 @@ def strip_coefficients(wing: Wing, eta) -> StripCoefficients:
         Md=(0.5 - a) * Ld2 + Md3,
         Mm=-a * Lm1 + Mm_nc,
     )
+
+
+__all__ = ["StripCoefficients", "strip_coefficients"]
