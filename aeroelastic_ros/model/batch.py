@@ -49,6 +49,49 @@ def simulate(model: StateSpace, loads, tau_end: float, h: float, x0=None) -> His
     while loads act, and by the powers of the multipliers e^{λh} after the last one ends. A
     cubic-stiffness model, or an ill-conditioned eigenbasis, steps with :class:`Stepper`; both
     routes give the same history (tested).
+
+    Parameters
+    ----------
+    model : StateSpace
+        The model at its wing's speed, from :func:`~aeroelastic_ros.model.build`.
+    loads : Load or list of Load
+        The external loads (:class:`~aeroelastic_ros.model.Blast`, the gusts); all traveling
+        gusts of one run share one ``tau_w``.
+    tau_end : float
+        The last time, in τ = U t / b (> 0).
+    h : float
+        The step, in τ (> 0); ``floor(tau_end / h) + 1`` samples from τ = 0.
+    x0 : array_like, optional
+        The initial state (default: at rest).
+
+    Returns
+    -------
+    History
+        ``tau`` (N,), states ``x`` (N, n), inputs ``u`` (N, 2), outputs ``y`` (N, n_out) by name
+        (``hist["xi"]``, ``hist["alpha"]``, see :data:`~aeroelastic_ros.model.OUTPUTS`) and
+        the physical time ``t`` in s.
+
+    Raises
+    ------
+    ValueError
+        If ``tau_end`` or ``h`` is not finite and positive, or the loads' ``tau_w`` differ.
+
+    Examples
+    --------
+    A blast (Eq. 30, r = 1) on the paper's section below its flutter speed; the modal route and
+    the step-by-step one agree to round-off:
+
+    >>> from aeroelastic_ros.model import Blast, build, make_wing
+    >>> wing = make_wing({"mass_ratio": 10.0, "frequency_ratio": 0.5, "radius_of_gyration": 0.5,
+    ...                   "static_unbalance": 0.125, "elastic_axis": -0.2, "speed": 1.0,
+    ...                   "sweep_deg": 15.0, "aspect_ratio": 6.0})
+    >>> model, blast = build(wing), Blast(amplitude=0.02, tau_p=5.0)
+    >>> hist = simulate(model, blast, tau_end=100.0, h=0.05)
+    >>> hist.x.shape, round(float(abs(hist["xi"]).max()), 4)
+    ((2001, 8), 0.0687)
+    >>> steps = simulate_stepwise(model, [blast], hist.tau.size, 0.05)
+    >>> bool(np.allclose(hist.x, steps.x, rtol=1e-9, atol=1e-12))
+    True
     """
     if not (np.isfinite(tau_end) and tau_end > 0):
         raise ValueError(f"parameter 'tau_end' = {tau_end!r} is invalid: allowed (0, inf)")

@@ -247,7 +247,49 @@ METHODS = {"statespace": flutter_statespace, "pk": flutter_pk, "k": lambda w, **
 
 
 def flutter(wing: Wing, method: str = "statespace", **kw) -> FlutterResult:
-    """The flutter point of a wing by one of :data:`METHODS`."""
+    """The flutter point of a wing by one of :data:`METHODS`.
+
+    Parameters
+    ----------
+    wing : Wing
+        The wing (section or dimensional form), from :func:`~aeroelastic_ros.model.make_wing`.
+    method : {"statespace", "pk", "k"}
+        ``"statespace"``: where the largest real part of eig A(V) (the Laplace-domain model with
+        Jones's indicial functions) first crosses zero; ``"pk"``: the p-k method with
+        Theodorsen's exact C(k); ``"k"``: the U-g method.
+    **kw
+        Passed to the method: ``V_max`` (20), ``n`` (200 grid speeds), ``tol`` (1e-10) and, for
+        ``"statespace"``, ``branches=False`` to skip tracking the V-g branches.
+
+    Returns
+    -------
+    FlutterResult
+        ``V_F`` (normal speed, per b ω_α), ``k_F``, ``omega_ratio_F`` = ω_F/ω_α and ``kind``
+        (``"flutter"``, ``"divergence"`` or ``"none"`` below ``V_max``); ``U_F_m_s`` and
+        ``omega_F_rad_s`` in SI for a dimensional wing.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is not one of :data:`METHODS`.
+
+    Examples
+    --------
+    The paper's section (μ = 10, ω̄ = 0.5, r_α = 0.5, x_α = 0.125, a = −0.2, Λ = 15°, AR 6):
+
+    >>> from aeroelastic_ros.model import make_wing
+    >>> wing = make_wing({"mass_ratio": 10.0, "frequency_ratio": 0.5, "radius_of_gyration": 0.5,
+    ...                   "static_unbalance": 0.125, "elastic_axis": -0.2, "speed": 1.0,
+    ...                   "sweep_deg": 15.0, "aspect_ratio": 6.0})
+    >>> r = flutter(wing, branches=False)
+    >>> r.kind, round(r.V_F, 3), round(r.k_F, 3)
+    ('flutter', 1.68, 0.437)
+
+    The embedded Goland wing, in m/s:
+
+    >>> round(flutter(make_wing({}), branches=False).U_F_m_s, 1)
+    137.2
+    """
     if method not in METHODS:
         raise ValueError(f"parameter 'method' = {method!r} is invalid: allowed {sorted(METHODS)}")
     return METHODS[method](wing, **kw)

@@ -208,11 +208,57 @@ def matrix_pencil(
 ) -> PencilResult:
     """Identify the modes of one free-decay window ``(t, x)``; see the module docstring.
 
-    ``order``: complex exponentials to fit (a real damped sinusoid counts 2, an offset 1);
-    None selects it at the singular-value gap. ``n_modes`` (if given) raises that order to at
-    least 2 n_modes and keeps only the n_modes largest modes.
-    ``max_omega`` (rad/s) limits decimation so that it keeps >= 8 samples per period.
-    ``n_boot = 0`` skips the bootstrap.
+    Parameters
+    ----------
+    t, x : array_like
+        Sample times (s) and values of one free decay, finite and of equal length; a few
+        missing samples are filled (see ``notes``), then the window is boxcar-decimated to at
+        most ``max_samples``.
+    order : int, optional
+        Complex exponentials to fit (a real damped sinusoid counts 2, an offset 1); None
+        selects it at the singular-value gap.
+    n_modes : int, optional
+        Raise the order to at least 2 ``n_modes`` and keep only the ``n_modes`` largest modes.
+    pencil_fraction : float
+        The pencil parameter L as a fraction of the decimated samples, in (0, 1).
+    max_order : int
+        The highest order the gap selection may choose.
+    max_samples : int
+        Samples after decimation, at most.
+    max_omega : float, optional
+        Highest frequency of interest (rad/s): decimation keeps >= 8 samples per its period.
+    n_boot : int
+        Residual-bootstrap replicates for the standard errors and intervals (0: none).
+    confidence : float
+        Level of the bootstrap intervals, in (0, 1).
+    seed : int, optional
+        Seed of the bootstrap's random generator.
+
+    Returns
+    -------
+    PencilResult
+        ``modes`` (largest amplitude first), each a :class:`Mode` with ``omega_rad_s``
+        (damped), ``omega_n_rad_s``, ``zeta``, ``amplitude`` and ``phase`` at ``t0`` and, with
+        the bootstrap, their standard errors and intervals; ``real_poles``, the ``order`` and
+        the fit's ``residual_rms``; :meth:`PencilResult.dominant` is the least damped
+        significant mode.
+
+    Raises
+    ------
+    ValueError
+        If t and x differ in length or are not finite, a setting is out of range, or fewer
+        than 8 samples remain after decimation.
+
+    Examples
+    --------
+    A decay of 1 Hz with ζ = 0.02, 5 s at 100 Hz:
+
+    >>> t = np.arange(0.0, 5.0, 0.01)
+    >>> x = np.exp(-0.02 * 2 * np.pi * t) * np.cos(2 * np.pi * t)
+    >>> r = matrix_pencil(t, x, n_boot=0)
+    >>> m = r.dominant()
+    >>> r.order, round(m.omega_rad_s, 4), round(m.zeta, 4), round(m.amplitude, 4)
+    (2, 6.2832, 0.02, 1.0)
     """
     t = np.asarray(t, dtype=float).ravel()
     x = np.asarray(x, dtype=float).ravel()

@@ -220,6 +220,43 @@ class PhaseSpaceMonitor:
 
         Non-finite samples and repeated stamps are dropped and counted in :attr:`rejected`;
         a stamp earlier than the previous one resets the monitor (a new run).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Sample time(s), s, increasing.
+        xi : float or array_like
+            The plunge ξ = h/b at those times.
+        xi_dot : float or array_like, optional
+            Its rate dξ/dt (1/s); without it the monitor differentiates ξ itself.
+        n : float or array_like, optional
+            The load factor N, kept beside the samples for the estimates.
+
+        Returns
+        -------
+        list of CycleEstimate
+            One estimate per half cycle these samples completed (possibly none): its
+            amplitude, frequency and the damping ratio ζ fitted over the recent cycles; the
+            running verdict is :attr:`verdict` (``"stable focus"``, ``"limit cycle / centre"``,
+            ``"unstable focus"``, ``"quiet"`` or ``"undetermined"``), the numbers
+            :meth:`state`.
+
+        Raises
+        ------
+        ValueError
+            If array arguments are not 1-D of one length.
+
+        Examples
+        --------
+        A decay of 1 Hz with ζ = 0.05 at 1 kHz, fed in one call:
+
+        >>> import numpy as np
+        >>> t = np.arange(0.0, 20.0, 0.001)
+        >>> xi = np.exp(-0.05 * 2 * np.pi * t) * np.sin(2 * np.pi * t)
+        >>> monitor = PhaseSpaceMonitor()
+        >>> estimates = monitor.update(t, xi)
+        >>> monitor.verdict, round(monitor.state()["damping_ratio"], 3)
+        ('stable focus', 0.05)
         """
         out: list[CycleEstimate] = []
         if isinstance(t, _SCALARS) and isinstance(xi, _SCALARS):

@@ -147,7 +147,45 @@ def _se(x: float) -> float:
 
 
 class SweepPredictor:
-    """Collects one identified speed point per speed step and predicts the flutter speed."""
+    """Collects one identified speed point per speed step and predicts the flutter speed.
+
+    Parameters
+    ----------
+    n_boot : int
+        Bootstrap replicates of each matrix-pencil fit (0-10000; 0: no standard errors).
+    n_draws : int
+        Re-predictions with ζ, ω perturbed by their standard errors, for the intervals.
+    min_speeds : int
+        Speeds before :meth:`predict` answers (3-100).
+    V_max_factor : float
+        How far beyond the highest speed a zero is looked for (> 1).
+    max_samples : int
+        Samples of a decay after decimation (see ``matrix_pencil``).
+    max_missing : float
+        Fraction of lost samples a decay may have before it is refused.
+    seed : int
+        Seed of the bootstraps and draws.
+
+    Attributes
+    ----------
+    points : list of SpeedPoint
+        The identified speeds, in increasing order.
+
+    Examples
+    --------
+    Three test points of the embedded Goland wing (free decays after a blast, simulated) at
+    80, 100 and 120 m/s; the flutter speed of the model itself is 137.2 m/s:
+
+    >>> from aeroelastic_ros.model import make_wing
+    >>> from aeroelastic_ros.model.synthetic import blast_decay
+    >>> sweep = SweepPredictor(n_boot=0, n_draws=0)
+    >>> for U in (80.0, 100.0, 120.0):
+    ...     t, xi, alpha = blast_decay(make_wing({"speed_m_s": U}), duration_s=1.0, dt=4e-3)
+    ...     point = sweep.add(U, t, xi, alpha)
+    >>> p = sweep.predict()
+    >>> p.best.method, round(p.best.V_F, 1), p.n_points
+    ('zw', 137.3, 3)
+    """
 
     def __init__(
         self,
@@ -237,7 +275,28 @@ class SweepPredictor:
         return SpeedPoint(V=V, modes=modes, n_samples=int(t.size), duration_s=float(t[-1] - t[0]))
 
     def add(self, V: float, t, xi, alpha=None) -> SpeedPoint:
-        """Identify the free decay at speed V and keep it (a repeated speed replaces the old)."""
+        """Identify the free decay at speed V and keep it (a repeated speed replaces the old).
+
+        Parameters
+        ----------
+        V : float
+            The speed of this test point (> 0; any unit, the predictions come back in it).
+        t, xi : array_like
+            Sample times (s, strictly increasing, >= 64 samples) and plunge ξ of the decay.
+        alpha : array_like, optional
+            The pitch α at the same times (it sees the torsion mode better).
+
+        Returns
+        -------
+        SpeedPoint
+            The two modes identified (ζ, ω, their standard errors), lower frequency first.
+
+        Raises
+        ------
+        ValueError
+            If the samples are unusable (too few, not increasing, too many lost) or two modes
+            are not identified; nothing is stored then.
+        """
         p = self.identify(V, t, xi, alpha)
         self.add_point(p)
         return p
@@ -283,7 +342,16 @@ class SweepPredictor:
 
     # ---------------------------------------------------------------- prediction
     def predict(self) -> SweepPrediction | None:
-        """Both predictions with 95 % intervals, or None before ``min_speeds`` speeds."""
+        """Both predictions with 95 % intervals, or None before ``min_speeds`` speeds.
+
+        Returns
+        -------
+        SweepPrediction or None
+            ``zw`` (the Zimmerman-Weissenburger margin extrapolated to F = 0) and ``damping``
+            (the flutter mode's ζ(q) extrapolated to 0), each a ``Prediction`` with ``V_F``,
+            ``lower``, ``upper`` in the unit of the speeds fed (inf: no zero found); ``best``
+            is the ZW one if it found a zero. See the class's Examples.
+        """
         if len(self.points) < self.min_speeds:
             return None
         tab = self.table()
