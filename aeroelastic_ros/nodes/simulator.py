@@ -152,11 +152,11 @@ class Simulator(AeroNode):
                 continue
             if resync:
                 self.pacer.anchor(k + 1, now)
-            n = _FREE_RUN_BATCH if rate == 0.0 else self.pacer.due(k, now)
-            if n == 0:
+            due = _FREE_RUN_BATCH if rate == 0.0 else self.pacer.due(k, now)  # samples
+            if due == 0:
                 time.sleep(max(0.0, self.pacer.due_time(k + 1) - now))
                 continue
-            for _ in range(n):
+            for _ in range(due):
                 if not self.step():
                     break
 
@@ -308,9 +308,9 @@ class Simulator(AeroNode):
             self._resyncs_reported = resyncs
         else:
             level, msg = "ok", "running"
-        st = self.status("integration", level, msg, values)
+        diag = self.status("integration", level, msg, values)
         with self.pub_lock:
-            self.publish_status(st, stamp_ns=self.core.stamp_ns(k))
+            self.publish_status(diag, stamp_ns=self.core.stamp_ns(k))
 
 
 def main(args=None) -> int:
