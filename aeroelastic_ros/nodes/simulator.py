@@ -12,6 +12,10 @@ Before sim time starts it holds at t0 (``/clock`` re-sent every 0.1 s) until the
 matched, and ``wait_for_clock_nodes`` nodes subscribe to ``/clock``; then it publishes sample 0
 (bags then start at t0, with sample 0). At the amplitude limit the simulator stops before the
 sample that crosses it, freezes sim time and waits for ``~/reset``.
+
+Over 300 lines because it is where the node's threads meet (the paced loop, the executor's
+events, parameters, reset and diagnostics, the hold, the flutter worker's callback); what is
+free of ROS already lives elsewhere (SimulationCore, EventScheduler, Pacer, FlutterPoints).
 """
 
 from __future__ import annotations
