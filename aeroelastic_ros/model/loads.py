@@ -68,12 +68,24 @@ class Piece:
         return u
 
 
-class Load:
-    """Base: a load active on [start, end) with the given breakpoints."""
+_AMPLITUDE, _TAU_P, _TAU0, _TAU_W = (-1e6, 1e6, False), (0.0, 1e6), (None, None), (0.0, 1.0)
 
-    start: float
+
+class Load:
+    """Base: a load active on [start, end) with the given breakpoints; it starts at its ``tau0``."""
+
+    tau0: float
     end: float
+    _limits: dict = {}  # field -> the (lo, hi, lo_open) _check gives it (in this order)
     tau_w: float | None = None  # gusts: the indicial function they need; None: no gust input
+
+    @property
+    def start(self) -> float:
+        return self.tau0
+
+    def __post_init__(self):
+        for name, limits in self._limits.items():
+            _check(name, getattr(self, name), *limits)
 
     def breakpoints(self) -> tuple[float, ...]:
         return (self.start, self.end)
@@ -111,15 +123,7 @@ class Blast(Load):
     r: float = 1.0
     tau0: float = 0.0
 
-    def __post_init__(self):
-        _check("amplitude", self.amplitude, -1e6, 1e6, False)
-        _check("tau_p", self.tau_p, 0.0, 1e6)
-        _check("r", self.r, 0.0, 10.0)
-        _check("tau0", self.tau0, None, None)
-
-    @property
-    def start(self) -> float:
-        return self.tau0
+    _limits = {"amplitude": _AMPLITUDE, "tau_p": _TAU_P, "r": (0.0, 10.0), "tau0": _TAU0}
 
     @property
     def end(self) -> float:
@@ -142,15 +146,7 @@ class Gust1Cos(Load):
     tau0: float = 0.0
     tau_w: float = 1.0
 
-    def __post_init__(self):
-        _check("amplitude", self.amplitude, -1e6, 1e6, False)
-        _check("tau_p", self.tau_p, 0.0, 1e6)
-        _check("tau0", self.tau0, None, None)
-        _check("tau_w", self.tau_w, 0.0, 1.0)
-
-    @property
-    def start(self) -> float:
-        return self.tau0
+    _limits = {"amplitude": _AMPLITUDE, "tau_p": _TAU_P, "tau0": _TAU0, "tau_w": _TAU_W}
 
     @property
     def end(self) -> float:
@@ -172,14 +168,7 @@ class GustSharp(Load):
     tau0: float = 0.0
     tau_w: float = 1.0
 
-    def __post_init__(self):
-        _check("amplitude", self.amplitude, -1e6, 1e6, False)
-        _check("tau0", self.tau0, None, None)
-        _check("tau_w", self.tau_w, 0.0, 1.0)
-
-    @property
-    def start(self) -> float:
-        return self.tau0
+    _limits = {"amplitude": _AMPLITUDE, "tau0": _TAU0, "tau_w": _TAU_W}
 
     @property
     def end(self) -> float:
