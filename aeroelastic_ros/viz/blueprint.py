@@ -33,13 +33,31 @@ def _series_view(key: str, title: str, axis: rrb.TimeAxis) -> rrb.TimeSeriesView
     )
 
 
-def _chart_view(origin: str, title: str) -> rrb.Spatial2DView:
+def chart_view(origin: str, title: str) -> rrb.Spatial2DView:
+    """A 2-D view of one chart (:class:`~.chart.Chart`'s unit box, dark background)."""
     (x0, x1), (y0, y1) = Chart((0.0, 1.0), (0.0, 1.0)).bounds()
     return rrb.Spatial2DView(
         origin=origin,
         name=title,
         background=(20, 20, 24),
         visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]),
+    )
+
+
+def space_view(origin: str, name: str, eye, **extra) -> rrb.Spatial3DView:
+    """A 3-D view of a unit box, orbiting about its centre from ``eye``, z up, no grid."""
+    return rrb.Spatial3DView(
+        origin=origin,
+        name=name,
+        background=(20, 20, 24),
+        line_grid=rrb.LineGrid3D(visible=False),
+        eye_controls=rrb.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital,
+            position=eye,
+            look_target=(0.0, 0.0, 0.0),
+            eye_up=(0.0, 0.0, 1.0),
+        ),
+        **extra,
     )
 
 
@@ -63,17 +81,10 @@ def make_blueprint(
         ),
         name="Response",
     )
-    phase = rrb.Spatial3DView(
-        origin=PHASE,
-        name="Phase space (ξ, ξ', N), Figs. 11-12",
-        background=(20, 20, 24),
-        line_grid=rrb.LineGrid3D(visible=False),
-        eye_controls=rrb.EyeControls3D(
-            kind=rrb.Eye3DKind.Orbital,
-            position=(3.2, -3.2, 2.4),
-            look_target=(0.0, 0.0, 0.0),
-            eye_up=(0.0, 0.0, 1.0),
-        ),
+    phase = space_view(
+        PHASE,
+        "Phase space (ξ, ξ', N), Figs. 11-12",
+        (3.2, -3.2, 2.4),
         time_ranges=rrb.VisibleTimeRange(
             TIMELINE, start=_start(phase_window_s), end=rrb.TimeRangeBoundary.cursor_relative()
         ),
@@ -91,8 +102,8 @@ def make_blueprint(
     )
     middle = rrb.Vertical(phase, monitor, row_shares=[3, 2])
     flutter = rrb.Vertical(
-        _chart_view(VG, "V-g: damping vs speed parameter"),
-        _chart_view(VW, "V-ω: frequency vs speed parameter"),
+        chart_view(VG, "V-g: damping vs speed parameter"),
+        chart_view(VW, "V-ω: frequency vs speed parameter"),
         row_shares=[1, 1],
     )
     return rrb.Blueprint(

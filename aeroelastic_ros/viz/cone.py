@@ -27,8 +27,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .blueprint import chart_view, space_view
 from .chart import Chart, padded_range
-from .logging import LINE_RADIUS_UI, _log_chart
+from .logging import LINE_RADIUS_UI, _log_chart, labels_2d, log_static
 from .poincare import POINCARE, PORTRAITS, StepOrbit, log_box, log_poincare, log_portraits
 from .poincare import step_colors as speed_colors
 
@@ -111,29 +112,14 @@ def log_peaks(rec, origin: str, sweep, peaks, labels, y_title: str) -> int:
     _log_chart(rec, origin, chart, "sweep Λ (deg), aft +", y_title)
     colors = speed_colors(len(labels))
     strips = [chart.to_view(sweep, row) for row in peaks]
-    rr.log(
-        f"{origin}/curves",
-        rr.LineStrips2D(strips, colors=colors, radii=-1.5, draw_order=3.0),
-        static=True,
-        recording=rec,
+    log_static(
+        rec, f"{origin}/curves", rr.LineStrips2D(strips, colors=colors, radii=-1.5, draw_order=3.0)
     )
     dots = np.vstack(strips)
     dcol = np.repeat(colors, [len(s) for s in strips], axis=0)
-    rr.log(
-        f"{origin}/points",
-        rr.Points2D(dots, colors=dcol, radii=-2.5, draw_order=4.0),
-        static=True,
-        recording=rec,
-    )
+    log_static(rec, f"{origin}/points", rr.Points2D(dots, colors=dcol, radii=-2.5, draw_order=4.0))
     ends = np.array([s[-1] for s in strips]) + np.array([-0.12 * chart.width, -0.08])
-    rr.log(
-        f"{origin}/speed_labels",
-        rr.Points2D(
-            ends, labels=labels, colors=colors, radii=-0.01, show_labels=True, draw_order=6.0
-        ),
-        static=True,
-        recording=rec,
-    )
+    log_static(rec, f"{origin}/speed_labels", labels_2d(ends, labels, colors))
     return int(dots.shape[0])
 
 
@@ -151,11 +137,8 @@ def log_cone(rec, origin: str, sweep, tau, x, name: str, n_histories: int = 5) -
     pick = np.unique(np.linspace(0, sweep.size - 1, min(n_histories, sweep.size)).astype(int))
     colors = speed_colors(pick.size)
     lines = [np.column_stack([tau[ti], np.full(ti.size, sweep[i]), x[i, ti]]) for i in pick]
-    rr.log(
-        f"{space}/histories",
-        rr.LineStrips3D(lines, colors=colors, radii=LINE_RADIUS_UI * 0.5),
-        static=True,
-        recording=rec,
+    log_static(
+        rec, f"{space}/histories", rr.LineStrips3D(lines, colors=colors, radii=LINE_RADIUS_UI * 0.5)
     )
     wire = []
     for sign in (1.0, -1.0):
@@ -163,11 +146,10 @@ def log_cone(rec, origin: str, sweep, tau, x, name: str, n_histories: int = 5) -
             wire.append(np.column_stack([np.full(sweep.size, tau[k]), sweep, sign * r[:, k]]))
         for i in range(sweep.size):  # along τ at fixed Λ
             wire.append(np.column_stack([tau[ti], np.full(ti.size, sweep[i]), sign * r[i, ti]]))
-    rr.log(
+    log_static(
+        rec,
         f"{space}/envelope",
         rr.LineStrips3D(wire, colors=(200, 200, 210), radii=LINE_RADIUS_UI * 0.35),
-        static=True,
-        recording=rec,
     )
     return len(lines) + len(wire)
 
@@ -190,37 +172,16 @@ def log_all(rec, data: ConeData) -> dict[str, int]:
     return n
 
 
-def _chart_view(origin: str, name: str) -> rrb.Spatial2DView:
-    (x0, x1), (y0, y1) = Chart((0.0, 1.0), (0.0, 1.0)).bounds()
-    return rrb.Spatial2DView(
-        origin=origin,
-        name=name,
-        background=(20, 20, 24),
-        visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]),
-    )
-
-
 def _space_view(origin: str, name: str, eye=(2.6, -3.0, 1.8)) -> rrb.Spatial3DView:
-    return rrb.Spatial3DView(
-        origin=origin,
-        name=name,
-        background=(20, 20, 24),
-        line_grid=rrb.LineGrid3D(visible=False),
-        eye_controls=rrb.EyeControls3D(
-            kind=rrb.Eye3DKind.Orbital,
-            position=(2.6, -3.0, 1.8),
-            look_target=(0.0, 0.0, 0.0),
-            eye_up=(0.0, 0.0, 1.0),
-        ),
-    )
+    return space_view(origin, name, eye)
 
 
 def blueprint(speed_text: str) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                _chart_view(PEAK_XI, "Peak plunge |ξ| after a blast vs sweep Λ"),
-                _chart_view(PEAK_ALPHA, "Peak pitch |α| after a blast vs sweep Λ"),
+                chart_view(PEAK_XI, "Peak plunge |ξ| after a blast vs sweep Λ"),
+                chart_view(PEAK_ALPHA, "Peak pitch |α| after a blast vs sweep Λ"),
             ),
             rrb.Vertical(
                 _space_view(
@@ -229,7 +190,7 @@ def blueprint(speed_text: str) -> rrb.Blueprint:
                 _space_view(CONE_ALPHA, f"Cone of stability: α(τ) vs Λ ({speed_text})", CONE_EYE),
             ),
             rrb.Vertical(
-                _chart_view(POINCARE, "Poincaré section ξ' = 0↓: ξ vs N, per speed"),
+                chart_view(POINCARE, "Poincaré section ξ' = 0↓: ξ vs N, per speed"),
                 _space_view(PORTRAITS, "Phase portrait (ξ, ξ', N) per speed, Figs. 11-12"),
             ),
             column_shares=[1, 1, 1],

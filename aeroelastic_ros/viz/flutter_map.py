@@ -18,9 +18,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .blueprint import chart_view
 from .chart import Chart, padded_range
 from .colors import ramp
-from .logging import _log_chart
+from .logging import _log_chart, labels_2d, log_static
 
 SPEED, OMEGA, K = "map/speed", "map/omega", "map/k"
 KIND_COLORS = {"flutter": (70, 120, 240), "divergence": (245, 110, 40), "none": (140, 140, 140)}
@@ -66,26 +67,15 @@ def _log_curves(rec, origin: str, chart: Chart, x, ys, colors, radius=-1.5, orde
         strips += parts
         cols += [c] * len(parts)
     if strips:
-        rr.log(
-            origin,
-            rr.LineStrips2D(strips, colors=cols, radii=radius, draw_order=order),
-            static=True,
-            recording=rec,
+        log_static(
+            rec, origin, rr.LineStrips2D(strips, colors=cols, radii=radius, draw_order=order)
         )
     return len(strips)
 
 
 def _log_texts(rec, origin: str, pos, texts, colors) -> None:
     if texts:
-        rr.log(
-            origin,
-            rr.Points2D(
-                np.asarray(pos, dtype=float), labels=texts, colors=colors, radii=-0.01,
-                show_labels=True, draw_order=6.0,
-            ),
-            static=True,
-            recording=rec,
-        )  # fmt: skip
+        log_static(rec, origin, labels_2d(np.asarray(pos, dtype=float), texts, colors))
 
 
 def legend_anchors(chart: Chart, occupied: np.ndarray, n: int) -> np.ndarray:
@@ -128,11 +118,8 @@ def log_chart(rec, origin: str, fm, y, y_title: str, kinds, extra=(), legend=Tru
     else:
         dcol = np.array([KIND_COLORS[k] for k in shown]).reshape(-1, 3)
     if dots.size:
-        rr.log(
-            f"{origin}/points",
-            rr.Points2D(dots, colors=dcol, radii=-3.0, draw_order=5.0),
-            static=True,
-            recording=rec,
+        log_static(
+            rec, f"{origin}/points", rr.Points2D(dots, colors=dcol, radii=-3.0, draw_order=5.0)
         )
     if many:
         a1 = fm.axes[1]
@@ -147,11 +134,10 @@ def log_chart(rec, origin: str, fm, y, y_title: str, kinds, extra=(), legend=Tru
     entries += [(f"| {s['kinds'][0]} / {s['kinds'][1]} at {s['at']:.4g}", SWITCH_COLOR)
                 for s, _ in switches]  # fmt: skip
     if switches:
-        rr.log(
+        log_static(
+            rec,
             f"{origin}/switch",
             rr.LineStrips2D([ln for _, ln in switches], colors=SWITCH_COLOR, radii=-1.0),
-            static=True,
-            recording=rec,
         )
     if legend and entries:
         drawn = np.vstack(
@@ -183,19 +169,13 @@ def log_map(rec, fm) -> dict[str, int]:
     }
 
 
-def _view(origin: str, name: str) -> rrb.Spatial2DView:
-    (x0, x1), (y0, y1) = Chart((0.0, 1.0), (0.0, 1.0)).bounds()
-    return rrb.Spatial2DView(
-        origin=origin, name=name, background=(20, 20, 24),
-        visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]),
-    )  # fmt: skip
-
-
 def blueprint(title: str) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
-            _view(SPEED, f"Stability boundary: {title}"),
-            rrb.Vertical(_view(OMEGA, "Flutter frequency"), _view(K, "Reduced frequency k_F")),
+            chart_view(SPEED, f"Stability boundary: {title}"),
+            rrb.Vertical(
+                chart_view(OMEGA, "Flutter frequency"), chart_view(K, "Reduced frequency k_F")
+            ),
             column_shares=[3, 2],
         ),
         rrb.TimePanel(state="collapsed"),

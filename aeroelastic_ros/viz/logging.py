@@ -49,17 +49,11 @@ def _times(t) -> rr.TimeColumn:
 def log_styles(rec: rr.RecordingStream) -> None:
     """Static names and colours of the series and of the verdict lane."""
     for s in SERIES.values():
-        rr.log(
-            s.path,
-            rr.SeriesLines(names=s.name, colors=[s.color], widths=1.5),
-            static=True,
-            recording=rec,
-        )
-    rr.log(
+        log_static(rec, s.path, rr.SeriesLines(names=s.name, colors=[s.color], widths=1.5))
+    log_static(
+        rec,
         VERDICT,
         rr.StateConfiguration(values=list(STATE_COLORS), colors=list(STATE_COLORS.values())),
-        static=True,
-        recording=rec,
     )
 
 
@@ -129,12 +123,7 @@ def log_phase_axes(rec: rr.RecordingStream, lo, hi) -> None:
     """Static scale of the phase space into a unit cube, its box and labelled axes (ξ, ξ', N)."""
     lo, hi = phase_box(lo, hi)
     centre, half = (lo + hi) / 2, (hi - lo) / 2
-    rr.log(
-        PHASE_SPACE,
-        rr.Transform3D(translation=-centre / half, scale=1.0 / half),
-        static=True,
-        recording=rec,
-    )
+    log_static(rec, PHASE_SPACE, rr.Transform3D(translation=-centre / half, scale=1.0 / half))
     names = ["ξ = h/b", "ξ' = dξ/dτ", "N"]
     # ξ along the front bottom edge, ξ' along the right bottom edge, N up the front left edge
     # (the eye looks from +ξ, -ξ', +N); labels sit just outside the box
@@ -171,25 +160,22 @@ def log_phase_axes(rec: rr.RecordingStream, lo, hi) -> None:
                 p1 = p0.copy()
                 p1[k] = hi[k]
                 edges.append(np.array([p0, p1]))
-    rr.log(
+    log_static(
+        rec,
         f"{PHASE_AXES}/box",
         rr.LineStrips3D(edges, colors=GRID_COLOR, radii=LINE_RADIUS_UI * 0.4),
-        static=True,
-        recording=rec,
     )
-    rr.log(
+    log_static(
+        rec,
         f"{PHASE_AXES}/lines",
         rr.LineStrips3D(axis_strips, colors=FRAME_COLOR, radii=LINE_RADIUS_UI * 0.7),
-        static=True,
-        recording=rec,
     )
-    rr.log(
+    log_static(
+        rec,
         f"{PHASE_AXES}/labels",
         rr.Points3D(
             np.array(label_pos), labels=labels, colors=TEXT_COLOR, radii=-0.01, show_labels=True
         ),
-        static=True,
-        recording=rec,
     )
 
 
@@ -227,22 +213,33 @@ def log_verdicts(rec: rr.RecordingStream, t, states, levels, messages) -> int:
     return int(t.size)
 
 
+def log_static(rec: rr.RecordingStream, path: str, archetype) -> None:
+    """``archetype`` at ``path`` of ``rec``, static (on no timeline)."""
+    rr.log(path, archetype, static=True, recording=rec)
+
+
+def labels_2d(pos, labels, colors) -> rr.Points2D:
+    """Text labels at ``pos`` in a chart, drawn over everything (their points invisible)."""
+    return rr.Points2D(
+        pos, labels=labels, colors=colors, radii=-0.01, show_labels=True, draw_order=6.0
+    )
+
+
 def _log_chart(rec, origin: str, chart: Chart, x_title: str, y_title: str) -> None:
-    rr.log(
+    log_static(
+        rec,
         f"{origin}/grid",
         rr.LineStrips2D(chart.grid(), colors=GRID_COLOR, radii=-0.5, draw_order=1.0),
-        static=True,
-        recording=rec,
     )
-    rr.log(
+    log_static(
+        rec,
         f"{origin}/frame",
         rr.LineStrips2D(chart.frame(), colors=FRAME_COLOR, radii=-0.8, draw_order=2.0),
-        static=True,
-        recording=rec,
     )
     pos, text = chart.tick_labels()
     titles = chart.axis_title_positions()
-    rr.log(
+    log_static(
+        rec,
         f"{origin}/labels",
         rr.Points2D(
             np.vstack([pos, titles]),
@@ -252,8 +249,6 @@ def _log_chart(rec, origin: str, chart: Chart, x_title: str, y_title: str) -> No
             show_labels=True,
             draw_order=5.0,
         ),
-        static=True,
-        recording=rec,
     )
 
 
@@ -293,23 +288,15 @@ def _log_markers(rec, origin: str, chart: Chart, V_F: float, current_V: float) -
         pos.append([line[0][0], at * chart.height])
         labels.append(f"{name} = {x:.3g}")
     if strips:
-        rr.log(
+        log_static(
+            rec,
             f"{origin}/markers",
             rr.LineStrips2D(strips, colors=colors, radii=-1.0, draw_order=4.0),
-            static=True,
-            recording=rec,
         )
-        rr.log(
-            f"{origin}/marker_labels",
-            rr.Points2D(
-                pos, labels=labels, colors=colors, radii=-0.01, show_labels=True, draw_order=6.0
-            ),
-            static=True,
-            recording=rec,
-        )
+        log_static(rec, f"{origin}/marker_labels", labels_2d(pos, labels, colors))
     else:
-        rr.log(f"{origin}/markers", rr.Clear(recursive=False), static=True, recording=rec)
-        rr.log(f"{origin}/marker_labels", rr.Clear(recursive=False), static=True, recording=rec)
+        log_static(rec, f"{origin}/markers", rr.Clear(recursive=False))
+        log_static(rec, f"{origin}/marker_labels", rr.Clear(recursive=False))
 
 
 def log_flutter_diagram(
@@ -371,30 +358,18 @@ def log_flutter_diagram(
         if origin == VG:
             zero = chart.hline(0.0)
             if zero is not None:
-                rr.log(
+                log_static(
+                    rec,
                     f"{origin}/zero",
                     rr.LineStrips2D([zero], colors=FRAME_COLOR, radii=-0.8, draw_order=2.0),
-                    static=True,
-                    recording=rec,
                 )
         if strips:
-            rr.log(
+            log_static(
+                rec,
                 f"{origin}/branches",
                 rr.LineStrips2D(strips, colors=colors, radii=-1.5, draw_order=3.0),
-                static=True,
-                recording=rec,
             )
-            rr.log(
-                f"{origin}/branch_labels",
-                rr.Points2D(
-                    np.array(tag_pos),
-                    labels=tags,
-                    colors=tag_colors,
-                    radii=-0.01,
-                    show_labels=True,
-                    draw_order=6.0,
-                ),
-                static=True,
-                recording=rec,
+            log_static(
+                rec, f"{origin}/branch_labels", labels_2d(np.array(tag_pos), tags, tag_colors)
             )
         _log_markers(rec, origin, chart, _num(V_F), _num(current_V))

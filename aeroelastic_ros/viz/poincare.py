@@ -16,7 +16,15 @@ import rerun as rr
 
 from .chart import Chart, nice_ticks, padded_range, tick_text
 from .colors import ramp
-from .logging import FRAME_COLOR, GRID_COLOR, LINE_RADIUS_UI, TEXT_COLOR, _log_chart
+from .logging import (
+    FRAME_COLOR,
+    GRID_COLOR,
+    LINE_RADIUS_UI,
+    TEXT_COLOR,
+    _log_chart,
+    labels_2d,
+    log_static,
+)
 
 POINCARE = "poincare/section"
 PORTRAITS = "poincare/portraits"
@@ -80,34 +88,20 @@ def log_poincare(rec: rr.RecordingStream, steps: list[StepOrbit], origin: str = 
         labels.append(f"{s.label} ({x.size})")
         lab_col.append(c)
     rest = chart.to_view([0.0], [1.0])
-    rr.log(
-        f"{origin}/rest",
-        rr.Points2D(rest, colors=FRAME_COLOR, radii=-3.0, draw_order=3.0),
-        static=True,
-        recording=rec,
+    log_static(
+        rec, f"{origin}/rest", rr.Points2D(rest, colors=FRAME_COLOR, radii=-3.0, draw_order=3.0)
     )
     if not pts:
         return 0
-    rr.log(
-        f"{origin}/path",
-        rr.LineStrips2D(strips, colors=scol, radii=-0.6, draw_order=3.5),
-        static=True,
-        recording=rec,
+    log_static(
+        rec, f"{origin}/path", rr.LineStrips2D(strips, colors=scol, radii=-0.6, draw_order=3.5)
     )
-    rr.log(
+    log_static(
+        rec,
         f"{origin}/points",
         rr.Points2D(np.vstack(pts), colors=np.vstack(cols), radii=-2.5, draw_order=4.0),
-        static=True,
-        recording=rec,
     )
-    rr.log(
-        f"{origin}/step_labels",
-        rr.Points2D(
-            lab_pos, labels=labels, colors=lab_col, radii=-0.01, show_labels=True, draw_order=6.0
-        ),
-        static=True,
-        recording=rec,
-    )
+    log_static(rec, f"{origin}/step_labels", labels_2d(lab_pos, labels, lab_col))
     return int(sum(len(p) for p in pts))
 
 
@@ -117,12 +111,7 @@ def log_box(rec, origin: str, lo, hi, names, pad: float = 0.05) -> None:
     pairs = [padded_range([a, b], pad=pad) for a, b in zip(lo, hi, strict=True)]
     lo, hi = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
     centre, half = (lo + hi) / 2, (hi - lo) / 2
-    rr.log(
-        origin,
-        rr.Transform3D(translation=-centre / half, scale=1.0 / half),
-        static=True,
-        recording=rec,
-    )
+    log_static(rec, origin, rr.Transform3D(translation=-centre / half, scale=1.0 / half))
     edges = []
     for k in range(3):
         i, j = [m for m in range(3) if m != k]
@@ -133,11 +122,8 @@ def log_box(rec, origin: str, lo, hi, names, pad: float = 0.05) -> None:
                 p1 = p0.copy()
                 p1[k] = hi[k]
                 edges.append(np.array([p0, p1]))
-    rr.log(
-        f"{origin}/box",
-        rr.LineStrips3D(edges, colors=GRID_COLOR, radii=LINE_RADIUS_UI * 0.4),
-        static=True,
-        recording=rec,
+    log_static(
+        rec, f"{origin}/box", rr.LineStrips3D(edges, colors=GRID_COLOR, radii=LINE_RADIUS_UI * 0.4)
     )
     pos, text = [], []
     span = hi - lo
@@ -153,11 +139,10 @@ def log_box(rec, origin: str, lo, hi, names, pad: float = 0.05) -> None:
         q[k] = hi[k] + 0.08 * span[k]
         pos.append(q)
         text.append(names[k])
-    rr.log(
+    log_static(
+        rec,
         f"{origin}/labels",
         rr.Points3D(pos, labels=text, colors=TEXT_COLOR, radii=-0.01, show_labels=True),
-        static=True,
-        recording=rec,
     )
 
 
@@ -174,7 +159,8 @@ def log_portraits(
     log_box(rec, space, allp.min(axis=0), allp.max(axis=0), ["ξ", "ξ'", "N"])
     colors = step_colors(len(steps))
     strips = [p[:: max(1, -(-len(p) // max_points))] for p in P]
-    rr.log(
+    log_static(
+        rec,
         f"{space}/orbits",
         rr.LineStrips3D(
             strips,
@@ -183,10 +169,9 @@ def log_portraits(
             labels=[s.label for s in steps],
             show_labels=False,
         ),
-        static=True,
-        recording=rec,
     )
-    rr.log(
+    log_static(
+        rec,
         f"{space}/step_labels",
         rr.Points3D(
             [p[np.argmax(np.abs(p[:, 0]))] for p in P],
@@ -195,8 +180,6 @@ def log_portraits(
             radii=-2.0,
             show_labels=True,
         ),
-        static=True,
-        recording=rec,
     )
     return int(sum(len(s) for s in strips))
 
