@@ -15,6 +15,7 @@ import sys
 import time
 
 import pytest
+from helpers import wait_for
 
 from aeroelastic_ros.bag.layout import storage_file
 
@@ -192,11 +193,13 @@ def start_publisher(env, log_dir, name="publisher", **kw) -> subprocess.Popen:
 
 
 def wait_for_line(proc, word, timeout=60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while word not in text(proc.out_path):
+    def seen():
+        if word in text(proc.out_path):
+            return True
         assert proc.poll() is None, f"{proc.args} exited: {text(proc.err_path)[-2000:]}"
-        assert time.monotonic() < deadline, f"no {word!r} from {proc.args}"
-        time.sleep(0.02)
+        return False
+
+    wait_for(seen, timeout, f"{word!r} from {proc.args}")
 
 
 def finish_publisher(proc, timeout) -> dict:
