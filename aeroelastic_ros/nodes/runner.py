@@ -66,6 +66,17 @@ def rcl_error_text(e: Exception) -> str:
     return text
 
 
+def _parses(text: str) -> bool:
+    """Whether ``text`` is YAML (else rcl refuses it, in its own one line)."""
+    import yaml
+
+    try:
+        yaml.safe_load(text)
+    except yaml.YAMLError:
+        return False
+    return True
+
+
 def init(prog: str, args=None, **kwargs) -> bool:
     """``rclpy.init`` without rclpy's signal handlers (see :func:`install_stop_handlers`); False
     (one line on stderr) when a ``--params-file`` is not UTF-8 text or a directory, or when rcl
@@ -78,8 +89,8 @@ def init(prog: str, args=None, **kwargs) -> bool:
     _ARGV[:] = list(sys.argv if args is None else args)
     try:
         for path in _params_files(args):  # rcl says only "Error parsing a event near line 0"
-            read_text(path)
-            if not param_lines(path):  # rcl takes it for no parameters: say so
+            text = read_text(path)
+            if not param_lines(path) and _parses(text):  # rcl takes it for no parameters
                 print(f"{prog}: warning: {path}: empty params file (no parameters): running on "
                       "the defaults", file=sys.stderr, flush=True)  # fmt: skip
     except ConfigError as e:
