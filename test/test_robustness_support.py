@@ -1,4 +1,5 @@
-"""Helpers shared by the robustness tests (test_robustness_*.py): processes, a DDS probe, waits.
+"""Helpers shared by the robustness tests (test_robustness_*.py): processes, a DDS probe, a
+service call (polling through the shared :func:`helpers.wait_for`).
 
 No tests here. Nodes run as their installed executables; the probe is a real rclpy node in the
 test process, spun by an EventsExecutor in a thread.
