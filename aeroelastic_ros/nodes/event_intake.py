@@ -89,9 +89,9 @@ class EventIntake:
         self._queues: OrderedDict[bytes, deque] = OrderedDict()  # served in turn
         self._held = 0
         self._sent_s = 0.0  # send time of the message being handled
-        self.n = dict.fromkeys(("received", "malformed", "malformed_unanswered", "rate_limited",
-                                "rate_limited_unanswered", "dropped", "lost", "dds_queue_full"),
-                               0)  # fmt: skip
+        self.tally = dict.fromkeys(("received", "malformed", "malformed_unanswered",  # counters
+                                    "rate_limited", "rate_limited_unanswered", "dropped", "lost",
+                                    "dds_queue_full"), 0)  # fmt: skip
         self.sub = node.create_subscription(
             String, qos.EVENTS_TOPIC, self._on_message, qos.EVENTS_IN, raw=True,
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_lost),
@@ -107,11 +107,11 @@ class EventIntake:
     def _take(self) -> None:
         got = AeroNode.take(self.sub, BUFFERED, info=True)
         if len(got) >= qos.EVENTS_IN.depth:  # it may have dropped some: not countable there
-            self.n["dds_queue_full"] += 1
+            self.tally["dds_queue_full"] += 1
         self._hold(got)
 
     def _hold(self, got) -> None:
-        self.n["received"] += len(got)
+        self.tally["received"] += len(got)
         for data, info in got:
             if len(data) > MAX_BYTES + 16:  # refused for its size at once, never held
                 self._handle(data, info)
@@ -126,7 +126,7 @@ class EventIntake:
                 longest = max(self._queues.values(), key=len)
                 longest.popleft()
                 self._held -= 1
-                self.n["dropped"] += 1
+                self.tally["dropped"] += 1
 
     # ---- the buffer to the handler --------------------------------------------------------
     def _serve(self) -> None:
@@ -153,15 +153,15 @@ class EventIntake:
         self.handler([data])
 
     def _on_lost(self, info) -> None:
-        self.n["lost"] += int(info.total_count_change)
+        self.tally["lost"] += int(info.total_count_change)
 
     # ---- verdicts -------------------------------------------------------------------------
     def answer_malformed(self) -> bool:
         """Whether a malformed event still gets its refusal sent (else it is only counted)."""
-        self.n["malformed"] += 1
+        self.tally["malformed"] += 1
         if self._malformed.take():
             return True
-        self.n["malformed_unanswered"] += 1
+        self.tally["malformed_unanswered"] += 1
         return False
 
     def set_rate(self, rate: float) -> None:
@@ -180,7 +180,7 @@ class EventIntake:
             self._buckets.popitem(last=False)
         if buckets[0].take(self._sent_s):
             return True
-        self.n["rate_limited"] += 1
+        self.tally["rate_limited"] += 1
         return False
 
     def answer_rate_limited(self, event_id: str) -> bool:
@@ -188,11 +188,11 @@ class EventIntake:
         buckets = self._buckets.get(sender_of(event_id))
         if buckets is None or buckets[1].take(self._sent_s):
             return True
-        self.n["rate_limited_unanswered"] += 1
+        self.tally["rate_limited_unanswered"] += 1
         return False
 
     def rate_reason(self) -> str:
         return f"rate limit: more than {self.rate:g} events/s from one sender"
 
     def counts(self) -> dict[str, int]:
-        return {f"events_{k}": v for k, v in {**self.n, "buffered": self._held}.items()}
+        return {f"events_{k}": v for k, v in {**self.tally, "buffered": self._held}.items()}
