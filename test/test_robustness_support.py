@@ -1,4 +1,5 @@
-"""Helpers shared by the robustness tests (test_robustness_*.py): processes, a DDS probe, waits.
+"""Helpers shared by the robustness tests (test_robustness_*.py): processes, a DDS probe, a
+service call (polling through the shared :func:`helpers.wait_for`).
 
 No tests here. Nodes run as their installed executables; the probe is a real rclpy node in the
 test process, spun by an EventsExecutor in a thread.
@@ -15,28 +16,12 @@ import threading
 import time
 from pathlib import Path
 
+from helpers import wait_for
+
 BIN = Path(sys.executable).parent
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
-
-
-def node_missing(name: str) -> str | None:
-    """Why node ``name`` cannot run here (its module not written yet), else None."""
-    from aeroelastic_ros.launcher import missing
-
-    return missing(name)
-
-
-def wait_for(cond, timeout: float, what: str):
-    """Poll ``cond`` until truthy; AssertionError naming ``what`` after ``timeout`` s."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 class Proc:

@@ -67,6 +67,7 @@ def rcl_error_text(e: Exception) -> str:
 
 
 def _parses(text: str) -> bool:
+    """Whether ``text`` is YAML (else rcl refuses it, in its own one line)."""
     import yaml
 
     try:
@@ -88,8 +89,8 @@ def init(prog: str, args=None, **kwargs) -> bool:
     _ARGV[:] = list(sys.argv if args is None else args)
     try:
         for path in _params_files(args):  # rcl says only "Error parsing a event near line 0"
-            if _parses(read_text(path)) and not param_lines(path):  # rcl takes it for no
-                # parameters: say so (a broken file is rcl's to refuse, in its one line)
+            text = read_text(path)
+            if not param_lines(path) and _parses(text):  # rcl takes it for no parameters
                 print(f"{prog}: warning: {path}: empty params file (no parameters): running on "
                       "the defaults", file=sys.stderr, flush=True)  # fmt: skip
     except ConfigError as e:

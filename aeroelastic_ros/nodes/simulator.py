@@ -12,6 +12,10 @@ Before sim time starts it holds at t0 (``/clock`` re-sent every 0.1 s) until the
 matched, and ``wait_for_clock_nodes`` nodes subscribe to ``/clock``; then it publishes sample 0
 (bags then start at t0, with sample 0). At the amplitude limit the simulator stops before the
 sample that crosses it, freezes sim time and waits for ``~/reset``.
+
+Over 300 lines because it is where the node's threads meet (the paced loop, the executor's
+events, parameters, reset and diagnostics, the hold, the flutter worker's callback); what is
+free of ROS already lives elsewhere (SimulationCore, EventScheduler, Pacer, FlutterPoints).
 """
 
 from __future__ import annotations
@@ -152,11 +156,11 @@ class Simulator(AeroNode):
                 continue
             if resync:
                 self.pacer.anchor(k + 1, now)
-            n = _FREE_RUN_BATCH if rate == 0.0 else self.pacer.due(k, now)
-            if n == 0:
+            due = _FREE_RUN_BATCH if rate == 0.0 else self.pacer.due(k, now)  # samples
+            if due == 0:
                 time.sleep(max(0.0, self.pacer.due_time(k + 1) - now))
                 continue
-            for _ in range(n):
+            for _ in range(due):
                 if not self.step():
                     break
 
@@ -308,9 +312,9 @@ class Simulator(AeroNode):
             self._resyncs_reported = resyncs
         else:
             level, msg = "ok", "running"
-        st = self.status("integration", level, msg, values)
+        diag = self.status("integration", level, msg, values)
         with self.pub_lock:
-            self.publish_status(st, stamp_ns=self.core.stamp_ns(k))
+            self.publish_status(diag, stamp_ns=self.core.stamp_ns(k))
 
 
 def main(args=None) -> int:
