@@ -172,8 +172,8 @@ class EventIntake:
         """A token of the event's sender at its send time (False: refuse it for the rate)."""
         key = sender_of(event_id)
         buckets = self._buckets.pop(key, None) or (
-            TokenBucket(self.rate, self._sent_s),
-            TokenBucket(self.rate, self._sent_s),
+            TokenBucket(self.rate, self._sent_s),  # admissions: a burst of 1 s of the rate
+            TokenBucket(self.rate, self._sent_s, burst=5.0),  # refusals answered: 5 s of it
         )
         self._buckets[key] = buckets
         if len(self._buckets) > MAX_SENDERS:
