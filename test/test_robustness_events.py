@@ -103,9 +103,14 @@ def run(tmp_path, env, *, with_bad: bool):
             wait_for(lambda: now() > T_GOOD + 0.2, 20, "the blast under way")
             for i in range(FLOOD):  # during the response
                 pr.publish_event(blast(f"flood-{i}", t_start=0.0))
-            wait_for(lambda: len(pr.feedback()) >= 1 + len(BAD_EVENTS) + FLOOD, 20,
-                     lambda: f"flood: {len(pr.feedback())} answers of {1 + len(BAD_EVENTS) + FLOOD}"
-                     f"; {[kv for kv in pr.statuses('simulator: integration')[-1].values]}")
+            wait_for(
+                lambda: len(pr.feedback()) >= 1 + len(BAD_EVENTS) + FLOOD,
+                20,
+                lambda: (
+                    f"flood: {len(pr.feedback())} answers of {1 + len(BAD_EVENTS) + FLOOD}"
+                    f"; {[kv for kv in pr.statuses('simulator: integration')[-1].values]}"
+                ),
+            )
         wait_for(lambda: now() > T_END + 0.1, 30, "the compared window")
         n = len(pr.statuses("simulator: integration"))
         wait_for(lambda: len(pr.statuses("simulator: integration")) > n, 5, "diagnostics")
