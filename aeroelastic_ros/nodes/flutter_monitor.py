@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import sys
 
+import scipy.linalg  # noqa: F401  for the trigger's pencil check: at start, not in a drain
 from geometry_msgs.msg import PointStamped, Vector3Stamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
