@@ -1,7 +1,7 @@
 """The README's numbers of the main job, from the results of ``bench.system`` (not by hand).
 
 Rewrites the blocks between ``<!-- BEGIN <name> ...-->`` and ``<!-- END <name> -->`` wherever
-they are in README.md and docs/realtime.md:
+they are in README.md, docs/realtime.md and bench/README.md:
 
 * ``flight-test``: the summary table of the last quiet run, as ``scripts/main`` prints it;
 * ``flight-runs``: every run's predicted flutter speed, the worst step errors, pacing and losses,
@@ -19,7 +19,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-DOCS = (ROOT / "README.md", ROOT / "docs" / "realtime.md")
+DOCS = (ROOT / "README.md", ROOT / "docs" / "realtime.md", ROOT / "bench" / "README.md")
 
 
 def _f(x, spec):
@@ -115,18 +115,23 @@ def replace_blocks(blocks: dict[str, str]) -> None:
         raise SystemExit(f"no block {sorted(set(blocks) - found)} in {[str(p) for p in DOCS]}")
 
 
+def blocks(quiet_path: Path, hogs_path: Path) -> dict[str, str]:
+    """Every block's text from the results files of ``bench.system``."""
+    quiet = json.loads(Path(quiet_path).read_text())["runs"]
+    hogs = json.loads(Path(hogs_path).read_text())["runs"] if Path(hogs_path).exists() else []
+    return {
+        "flight-test": flight_table(quiet[-1]),
+        "flight-runs": runs_table(quiet, hogs),
+        "system": system_table(quiet),
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="bench.readme")
     ap.add_argument("--quiet", default=str(ROOT / "bench/results/system.json"))
     ap.add_argument("--hogs", default=str(ROOT / "bench/results/system_hogs.json"))
     a = ap.parse_args(argv)
-    quiet = json.loads(Path(a.quiet).read_text())["runs"]
-    hogs = json.loads(Path(a.hogs).read_text())["runs"] if Path(a.hogs).exists() else []
-    replace_blocks({
-        "flight-test": flight_table(quiet[-1]),
-        "flight-runs": runs_table(quiet, hogs),
-        "system": system_table(quiet),
-    })  # fmt: skip
+    replace_blocks(blocks(Path(a.quiet), Path(a.hogs)))
     return 0
 
 

@@ -77,6 +77,8 @@ class Probe:
         self.node = rclpy.create_node("soak_probe")
         self.stamps: list[int] = []
         self.sim_status: dict = {}
+        self.bridge_times: list[float] = []  # arrival of each rerun_bridge diagnostics message
+        self.bridge_status: dict = {}
         self.node.create_subscription(PointStamped, "/wing/phase", self._phase, qos.TELEMETRY)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, qos.DIAGNOSTICS)
         self.ex = EventsExecutor()
@@ -93,9 +95,15 @@ class Probe:
         self.stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
 
     def _diag(self, m):
+        bridge = False
         for s in m.status:
             if s.name == "simulator: integration":
                 self.sim_status = {kv.key: kv.value for kv in s.values}
+            elif s.name.startswith("rerun_bridge:"):
+                bridge = True
+                self.bridge_status[s.name] = {kv.key: kv.value for kv in s.values}
+        if bridge:
+            self.bridge_times.append(time.monotonic())
 
     def close(self):
         import rclpy
@@ -165,6 +173,7 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
             time.sleep(min(10.0, max(0.0, end - time.monotonic())))
         samples.append((time.monotonic() - t_start, rss_all(procs)))
         sim_status = dict(probe.sim_status)
+        t_end = time.monotonic()
         time.sleep(1.0)
     finally:
         launch.stop()
@@ -199,7 +208,20 @@ def run(minutes: float, domain: int, workdir: Path) -> dict:
             for k in ("samples", "late_ticks_caught_up", "resyncs", "events_applied", "state")
         },  # fmt: skip
         "memory": memory,
+        "bridge_diagnostics": _bridge_diagnostics(probe, t_start, t_end),
         "bag_bytes": sum(f.stat().st_size for f in bag.glob("*.mcap")),
+    }
+
+
+def _bridge_diagnostics(probe, t_start: float, t_end: float) -> dict:
+    """How often rerun_bridge's /diagnostics came, and whether they came to the end."""
+    t = np.array([x for x in probe.bridge_times if t_start <= x <= t_end])
+    gap = float(np.diff(t).max()) if t.size > 1 else None
+    return {
+        "messages": int(t.size),
+        "max_gap_s": None if gap is None else round(gap, 3),
+        "last_before_end_s": None if not t.size else round(float(t_end - t[-1]), 3),
+        "last": probe.bridge_status,
     }
 
 
@@ -224,6 +246,11 @@ def main(argv=None) -> int:
         print(f"{n:22} {m['first_mib']:9.1f} {m['last_mib']:7.1f} {m['max_mib']:7.1f} "
               f"{m['slope_second_half_mib_per_min']!s:>15}")  # fmt: skip
     print(f"simulator: {res['simulator']}; bag {res['bag_bytes'] / 1e6:.1f} MB")
+    b = res["bridge_diagnostics"]
+    print(
+        f"rerun_bridge /diagnostics: {b['messages']} messages, largest gap {b['max_gap_s']} s, "
+        f"the last {b['last_before_end_s']} s before the end; {b['last']}"
+    )
     if a.out:
         Path(a.out).write_text(json.dumps(res, indent=2) + "\n")
     if not a.keep:
