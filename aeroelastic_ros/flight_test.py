@@ -112,13 +112,24 @@ def main(argv=None) -> int:
 
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from .launcher import child_env, foreign_wing, start_nodes
+
+    chosen = args.domain is not None or "ROS_DOMAIN_ID" in env
     if args.domain is not None:
         env["ROS_DOMAIN_ID"] = str(args.domain)
-    elif "ROS_DOMAIN_ID" not in env:
-        env["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 60)
+    for k in range(1 if chosen else 10):  # a private domain that no other wing publishes on
+        if not chosen:
+            env["ROS_DOMAIN_ID"] = str(150 + (os.getpid() + k) % 60)
+        busy = foreign_wing(child_env(env))
+        if not busy:
+            break
+    if busy:
+        print(f"[flight-test] error: ROS domain {env['ROS_DOMAIN_ID']} already has a publisher "
+              f"on {', '.join(busy)}: another wing's messages would mix with this flight's; "
+              "stop it or choose another domain (--domain)",
+              file=sys.stderr, flush=True)  # fmt: skip
+        return 2
     os.environ.update(env)
-
-    from .launcher import start_nodes
 
     # node-qualified overrides: a node's own section in the params file beats a plain -p
     bridge = ["mode:=spawn"] if args.viewer else ["mode:=save", f"rrd_path:={os.path.abspath(rrd)}"]

@@ -212,6 +212,38 @@ class Launch:
             self.stop()
 
 
+def foreign_wing(
+    env: dict,
+    topics=("/wing/phase", "/wing/config", "/wing/events", "/clock"),
+    listen_s: float = 3.5,
+) -> list[str]:
+    """Topics of ``topics`` that already have a publisher in the children's domain (within
+    ``listen_s`` of discovery: on loopback a participant that is already up may be seen only at
+    its next announcement, measured up to about 3 s): another wing there would mix its messages
+    with ours."""
+    try:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+    except ImportError:
+        return []
+    dom = env.get("ROS_DOMAIN_ID", "")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(dom) if dom.isdigit() else None,
+               signal_handler_options=SignalHandlerOptions.NO)  # fmt: skip
+    try:
+        node = rclpy.create_node("_aeroelastic_domain_check", context=ctx, enable_rosout=False,
+                                 start_parameter_services=False)  # fmt: skip
+        end = time.monotonic() + listen_s
+        busy: list[str] = []
+        while time.monotonic() < end and not busy:
+            busy = [t for t in topics if node.count_publishers(t) > 0]
+            time.sleep(0.05)
+        node.destroy_node()
+        return busy
+    finally:
+        ctx.try_shutdown()
+
+
 def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None,
                   namespace: str = "") -> list[str]:  # fmt: skip
     """Wait until the nodes ``names`` (in ``namespace``) are on the ROS graph (or have exited);

@@ -43,11 +43,13 @@ def test_it_runs_and_leaves_its_files(flight):
 
 
 def test_every_subcritical_step_is_identified_as_the_eigenvalues_say(flight):
-    _, summary, _ = flight
+    r, summary, _ = flight
     rows = [s for s in summary["steps"] if s["fraction"] < 1.0]
     assert [s["fraction"] for s in rows] == [0.75, 0.85, 0.92, 0.97]
+    said = "\n".join(ln for ln in r.stdout.splitlines()
+                     if "flutter_monitor]" in ln or "[flight-test]" in ln)  # fmt: skip
     for s in rows:
-        assert s["zeta_monitor"] is not None, s
+        assert s["zeta_monitor"] is not None, (s, said)
         assert abs(s["zeta_monitor"] - s["zeta_eigen"]) <= ZETA_TOL, s
         assert abs(s["omega_monitor"] / s["omega_eigen"] - 1.0) <= OMEGA_TOL, s
         assert s["verdict"] in ("stable focus", "quiet"), s
@@ -74,3 +76,29 @@ def test_the_instrument_kept_time_and_lost_nothing(flight):
     assert int(h["simulator"]["resyncs"]) == 0, h
     for name in ("flutter_monitor", "recorder", "rerun_bridge"):
         assert h[name]["received"] > 5000 and h[name]["lost"] == 0, (name, h)
+
+
+def test_a_domain_with_another_wing_on_it_is_refused(tmp_path):
+    """Another simulator in the chosen domain would mix its samples into the monitor's sweep
+    windows: refused in one line before any node starts, exit 2."""
+    import rclpy
+    from std_msgs.msg import String
+
+    from aeroelastic_ros.nodes import qos
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("other_wing", context=ctx)
+    node.create_publisher(String, "/wing/config", qos.LATCHED)
+    try:
+        env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"))
+        cmd = [CLI, "flight-test", os.path.join(ROOT, "config", "default.yaml"), "--run", "t",
+               "--bags", str(tmp_path)]  # fmt: skip
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    finally:
+        node.destroy_node()
+        ctx.try_shutdown()
+    assert r.returncode == 2, r.stdout[-2000:] + r.stderr[-2000:]
+    errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
+    assert len(errors) == 1 and "already has a publisher on /wing/config" in errors[0], r.stderr
+    assert "[launcher] started" not in r.stdout and not (tmp_path / "t").exists()
