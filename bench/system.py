@@ -146,7 +146,7 @@ def one_run(tmp: Path, hogs: int, domain: int) -> dict:
     if rc != 0:
         out["tail"] = text[-3000:]
     if rc != 0 or not summary.get("prediction"):  # what the monitor and the director said
-        out["monitor_log"] = [ln for ln in lines if "flutter_monitor]" in ln or "flight-test]" in ln]
+        out["monitor_log"] = [ln for ln in lines if "flutter_monitor]" in ln or "test]" in ln]
     return out
 
 
