@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--batches", type=int, default=3)
     ap.add_argument("--per-batch", type=int, default=300)
     ap.add_argument("--mib", type=float, default=1.0)
-    ap.add_argument("--domain", type=int, default=233)
+    ap.add_argument("--domain", type=int, default=230)
     ap.add_argument("--out", default="")
     a = ap.parse_args(argv)
     from aeroelastic_ros import launcher
