@@ -55,8 +55,9 @@ def profile(
 
 TELEMETRY = profile(1000)
 """wing/joint_states, wing/phase, wing/load_factor, wing/aero_load: reliable, volatile, 1000."""
-TELEMETRY_IN = profile(1000)
-"""Subscriber side for every-sample consumers: reliable, 1000 deep (1 s at 1 kHz)."""
+TELEMETRY_IN = profile(4000)
+"""Subscriber side for every-sample consumers: reliable, 4000 deep (4 s at 1 kHz: a consumer at
+normal priority beside two CPU hogs was once more than 1 s late to take its queue)."""
 LATCHED = profile(1, latched=True)
 """wing/config, wing/flutter_prediction: reliable, transient_local, keep_last 1."""
 EVENTS = profile(100)
