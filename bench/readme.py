@@ -76,7 +76,7 @@ def runs_table(quiet: list, hogs: list) -> str:
                           for n in ("flutter_monitor", "recorder", "rerun_bridge"))  # fmt: skip
         pred = f"{p[0]:.2f}" if p else "none"
         off = f"{100 * (p[0] / s['computed_flutter_speed'] - 1):+.2f} %" if p else "—"
-        rows.append(f"| {i} | {r['hogs']} | {pred} | {off} | {dz:.4f} | {100 * dw:.2f} % | "
+        rows.append(f"| {i} | {r['hogs']} | {pred} | {off} | {dz:.1e} | {dw:.1e} | "
                     f"{sim.get('resyncs', '?')} | {sim.get('lateness_p99_ms', '?')} / "
                     f"{sim.get('lateness_max_ms', '?')} | {lost} |")  # fmt: skip
     return "\n".join(rows)
