@@ -11,6 +11,7 @@ after timeouts.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import importlib.util
 import os
@@ -212,6 +213,27 @@ class Launch:
             self.stop()
 
 
+@contextlib.contextmanager
+def _graph_probe(env: dict, name: str):
+    """A short-lived rclpy node in the children's domain (discovery range from this process's
+    environment), or None without rclpy."""
+    try:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+    except ImportError:
+        yield None
+        return
+    dom = env.get("ROS_DOMAIN_ID", "")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(dom) if dom.isdigit() else None,
+               signal_handler_options=SignalHandlerOptions.NO)  # fmt: skip
+    try:
+        yield rclpy.create_node(name, context=ctx, enable_rosout=False,
+                                start_parameter_services=False)  # fmt: skip
+    finally:
+        ctx.try_shutdown()
+
+
 def foreign_wing(
     env: dict,
     topics=("/wing/phase", "/wing/config", "/wing/events", "/clock"),
@@ -221,56 +243,24 @@ def foreign_wing(
     ``listen_s`` of discovery: on loopback a participant that is already up may be seen only at
     its next announcement, measured up to about 3 s): another wing there would mix its messages
     with ours."""
-    try:
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-    except ImportError:
-        return []
-    dom = env.get("ROS_DOMAIN_ID", "")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=int(dom) if dom.isdigit() else None,
-               signal_handler_options=SignalHandlerOptions.NO)  # fmt: skip
-    try:
-        node = rclpy.create_node("_aeroelastic_domain_check", context=ctx, enable_rosout=False,
-                                 start_parameter_services=False)  # fmt: skip
+    with _graph_probe(env, "_aeroelastic_domain_check") as node:
+        if node is None:
+            return []
         end = time.monotonic() + listen_s
         busy: list[str] = []
         while time.monotonic() < end and not busy:
             busy = [t for t in topics if node.count_publishers(t) > 0]
             time.sleep(0.05)
-        node.destroy_node()
         return busy
-    finally:
-        ctx.try_shutdown()
 
 
 def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None,
                   namespace: str = "") -> list[str]:  # fmt: skip
     """Wait until the nodes ``names`` (in ``namespace``) are on the ROS graph (or have exited);
-    returns the absent.
-
-    Uses a short-lived rclpy node in the children's domain (discovery range from this process's
-    environment). Without rclpy nothing is waited for.
-    """
-    try:
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-    except ImportError:
-        return list(names)
-    dom = env.get("ROS_DOMAIN_ID", "")
-    ctx = rclpy.Context()
-    rclpy.init(
-        context=ctx,
-        domain_id=int(dom) if dom.isdigit() else None,
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
-    try:
-        node = rclpy.create_node(
-            "_aeroelastic_launcher",
-            context=ctx,
-            enable_rosout=False,
-            start_parameter_services=False,
-        )
+    returns the absent. Without rclpy nothing is waited for."""
+    with _graph_probe(env, "_aeroelastic_launcher") as node:
+        if node is None:
+            return list(names)
         end = time.monotonic() + timeout
         while True:
             seen = {n for n, ns in node.get_node_names_and_namespaces() if ns == (namespace or "/")}
@@ -278,8 +268,6 @@ def wait_on_graph(launch: Launch, names, env: dict, timeout: float, cancel=None,
             if not absent or time.monotonic() > end or (cancel is not None and cancel.is_set()):
                 return absent
             time.sleep(0.1)
-    finally:
-        ctx.try_shutdown()
 
 
 def start_nodes(

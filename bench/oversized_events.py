@@ -20,15 +20,10 @@ import sys
 import time
 from pathlib import Path
 
+from .nodes import rss_mb  # VmRSS in MiB
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
-
-
-def rss_mib(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 def main(argv=None) -> int:
@@ -80,7 +75,7 @@ def main(argv=None) -> int:
         if not spin_until(lambda: pub.get_subscription_count() > 0, 30):
             raise SystemExit("the simulator never subscribed to wing/events")
         spin_until(lambda: False, 3.0)  # settle
-        rows.append({"batch": 0, "sent": 0, "rss_mib": round(rss_mib(sim.pid), 1)})
+        rows.append({"batch": 0, "sent": 0, "rss_mib": round(rss_mb(sim.pid), 1)})
         pad = "x" * int(a.mib * 1024 * 1024)
         sent = 0
         for b in range(1, a.batches + 1):
@@ -92,7 +87,7 @@ def main(argv=None) -> int:
                 ex.spin_once(timeout_sec=0.0)
             spin_until(lambda s=sent: received[0] >= s, 120)  # every one taken and judged
             spin_until(lambda: False, 2.0)
-            rss = round(rss_mib(sim.pid), 1)
+            rss = round(rss_mb(sim.pid), 1)
             rows.append({"batch": b, "sent": sent, "received": received[0],
                          "answered": len(answers), "rss_mib": rss})  # fmt: skip
             print(rows[-1], flush=True)
