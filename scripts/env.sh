@@ -1,5 +1,8 @@
 # Source me: bootstraps ./.venv from requirements.txt (once, or when it changes) and sets the
 # environment the ROS 2 wheels need. Used by scripts/main, scripts/test and .ci/run.
+# Errexit during set-up, then the caller's own setting back (scripts/test runs set -e: a
+# failing lint or docs check must fail the run, not be switched off by sourcing this file).
+case $- in *e*) _errexit=1 ;; *) _errexit=0 ;; esac
 set -e
 _root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 _venv="$_root/.venv"
@@ -26,4 +29,5 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Small dense matrices: one BLAS thread is fastest, and threads fight the 1 kHz loops.
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 unset _root _venv _stamp _want
-set +e
+[ "$_errexit" = 1 ] || set +e
+unset _errexit
