@@ -18,6 +18,11 @@ drops from its longest queue, the flooder's, and counts it (``events_dropped``).
   up to as many refusals per second as the rate (burst: 5 s of it), beyond that counted
   (``events_rate_limited_unanswered``): a flood's answers would otherwise flood
   ``wing/event_feedback`` and push the other senders' verdicts out of its writer's history;
+* beside the per-sender buckets, a global budget of ``GLOBAL_SENDERS`` × the rate (burst: 1 s of
+  it) for all senders together, by the intake's own monotonic clock, and a global budget of
+  answered refusals (5 s of it): a sender that invents a new id prefix for every event gets a
+  fresh per-sender bucket each time, but no choice of ids escapes the global one (such a flood
+  can then take the global budget from the others: it is bounded, not fair);
 * what the writers dropped is counted from the reader's message-lost status (``events_lost``).
 
 A sender that spoofs another's id prefix shares its queue and its rate: without the writer's
@@ -41,6 +46,7 @@ __all__ = ["EventIntake", "TokenBucket", "sender_of"]
 
 MALFORMED_PER_S = 20.0
 ANSWERS = 5.0  # burst of refusals answered for the rate, in seconds of the rate
+GLOBAL_SENDERS = 5  # the global budget, in senders at the full per-sender rate
 MAX_SENDERS = 256  # rate-limit buckets kept (least recently used dropped)
 BUFFERED = 10_000  # messages held at most (~40 MB of the largest documents)
 CHUNK = 32  # messages handled between two takes from DDS
@@ -86,9 +92,10 @@ class EventIntake:
         self.rate = float(rate)
         self._buckets: OrderedDict[str, tuple[TokenBucket, TokenBucket]] = OrderedDict()
         self._malformed = TokenBucket(MALFORMED_PER_S)
-        self._queues: OrderedDict[bytes, deque] = OrderedDict()  # served in turn
-        self._held = 0
+        self._clear_buffer()
         self._sent_s = 0.0  # send time of the message being handled
+        self._now_s = time.monotonic()  # and when the intake handled it
+        self._reset_global(self._now_s)
         self.tally = dict.fromkeys(("received", "malformed", "malformed_unanswered",  # counters
                                     "rate_limited", "rate_limited_unanswered", "dropped", "lost",
                                     "dds_queue_full"), 0)  # fmt: skip
@@ -121,12 +128,41 @@ class EventIntake:
             if q is None:
                 q = self._queues[key] = deque()
             q.append((data, info))
+            self._resized(key, len(q), +1)
             self._held += 1
             if self._held > BUFFERED:  # the longest queue gives way: the flooder's
-                longest = max(self._queues.values(), key=len)
-                longest.popleft()
-                self._held -= 1
+                self._pop(next(iter(self._by_len[self._longest])))
                 self.tally["dropped"] += 1
+
+    def _clear_buffer(self) -> None:
+        self._queues: OrderedDict[bytes, deque] = OrderedDict()  # served in turn
+        self._by_len: dict[int, dict[bytes, None]] = {}  # queue length → its senders, in order
+        self._longest = 0
+        self._held = 0
+
+    def _resized(self, key: bytes, n: int, by: int) -> None:
+        """Keep the length index (O(1) per message: a flood of 10,000 one-message senders made
+        a search for the longest queue O(senders) per message)."""
+        old = self._by_len.get(n - by)
+        if old is not None:
+            del old[key]
+            if not old:
+                del self._by_len[n - by]
+                if self._longest == n - by:
+                    self._longest = n if by < 0 else self._longest
+        if n:
+            self._by_len.setdefault(n, {})[key] = None
+        self._longest = max(self._longest, n)
+
+    def _pop(self, key: bytes):
+        """The oldest message of ``key``'s queue; an emptied queue leaves the buffer."""
+        q = self._queues[key]
+        item = q.popleft()
+        self._resized(key, len(q), -1)
+        self._held -= 1
+        if not q:
+            del self._queues[key]
+        return item
 
     # ---- the buffer to the handler --------------------------------------------------------
     def _serve(self) -> None:
@@ -135,12 +171,9 @@ class EventIntake:
             for _ in range(CHUNK):
                 if not self._held:
                     break
-                key, q = next(iter(self._queues.items()))
+                key = next(iter(self._queues))
                 self._queues.move_to_end(key)  # one message per sender in turn
-                data, info = q.popleft()
-                self._held -= 1
-                if not q:
-                    del self._queues[key]
+                data, info = self._pop(key)
                 self._handle(data, info)
             self._take()
         if self._held:
@@ -150,6 +183,7 @@ class EventIntake:
 
     def _handle(self, data: bytes, info: dict) -> None:
         self._sent_s = info["source_timestamp"] * 1e-9
+        self._now_s = time.monotonic()
         self.handler([data])
 
     def _on_lost(self, info) -> None:
@@ -164,9 +198,14 @@ class EventIntake:
         self.tally["malformed_unanswered"] += 1
         return False
 
+    def _reset_global(self, now: float) -> None:
+        rate = GLOBAL_SENDERS * self.rate
+        self._global = (TokenBucket(rate, now), TokenBucket(rate, now, burst=ANSWERS))
+
     def set_rate(self, rate: float) -> None:
         self.rate = float(rate)
         self._buckets.clear()
+        self._reset_global(self._now_s)
 
     def admit(self, event_id: str) -> bool:
         """A token of the event's sender at its send time (False: refuse it for the rate)."""
@@ -178,7 +217,7 @@ class EventIntake:
         self._buckets[key] = buckets
         if len(self._buckets) > MAX_SENDERS:
             self._buckets.popitem(last=False)
-        if buckets[0].take(self._sent_s):
+        if buckets[0].take(self._sent_s) and self._global[0].take(self._now_s):
             return True
         self.tally["rate_limited"] += 1
         return False
@@ -186,13 +225,16 @@ class EventIntake:
     def answer_rate_limited(self, event_id: str) -> bool:
         """After a False :meth:`admit`: whether its refusal is sent (else only counted)."""
         buckets = self._buckets.get(sender_of(event_id))
-        if buckets is None or buckets[1].take(self._sent_s):
+        if (buckets is None or buckets[1].take(self._sent_s)) and self._global[1].take(self._now_s):
             return True
         self.tally["rate_limited_unanswered"] += 1
         return False
 
     def rate_reason(self) -> str:
-        return f"rate limit: more than {self.rate:g} events/s from one sender"
+        return (
+            f"rate limit: more than {self.rate:g} events/s from one sender or "
+            f"{GLOBAL_SENDERS * self.rate:g} from all"
+        )
 
     def counts(self) -> dict[str, int]:
         return {f"events_{k}": v for k, v in {**self.tally, "buffered": self._held}.items()}
