@@ -95,10 +95,12 @@ def options(config=None, namespace="", viewer="spawn", use_sim_time="true", rate
 
     config = default_config() if config is None else str(config).strip()
     config = "" if config.lower() == "none" else config
-    if config and Path(config).is_dir():
-        raise ValueError(f"{config}: is a directory, not a params file")
-    if config and not Path(config).is_file():
+    if config and not Path(config).exists():
         raise ValueError(f"config file {config} not found")
+    if config:  # what is wrong with it, in one line: a FIFO, a device, too large, no YAML ...
+        from .model.config import check_file
+
+        check_file(config)
     if viewer not in VIEWERS:
         raise ValueError(f"viewer {viewer!r} is invalid: allowed {', '.join(VIEWERS)}")
     rate = None

@@ -58,7 +58,7 @@ def _safe_loader(module_globals: dict, node: ast.Call) -> bool:
         cls = eval(expr, {"yaml": yaml, **module_globals})  # noqa: S307 - test-side, own source
     except Exception:
         return False
-    return isinstance(cls, type) and issubclass(cls, yaml.SafeLoader)
+    return isinstance(cls, type) and issubclass(cls, (yaml.SafeLoader, yaml.CSafeLoader))
 
 
 def _module_globals(path: Path) -> dict:
@@ -130,7 +130,7 @@ def test_grep_finds_only_the_safe_yaml_loader():
     assert hits and all(allowed.fullmatch(h) for h in hits), hits
     from aeroelastic_ros.model.config import _Loader
 
-    assert issubclass(_Loader, yaml.SafeLoader)
+    assert issubclass(_Loader, (yaml.SafeLoader, yaml.CSafeLoader))
 
 
 def test_config_yaml_tags_are_not_constructed(tmp_path):

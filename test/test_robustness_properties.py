@@ -15,7 +15,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from aeroelastic_ros.model.params import SPECS, Spec, make_wing
+from aeroelastic_ros.model.params import MIN_LIFT_SLOPE, SPECS, Spec, make_wing
 from aeroelastic_ros.nodes import ros_params
 from aeroelastic_ros.nodes.simulator import NODE_SPECS
 
@@ -167,7 +167,7 @@ def valid_value(spec: Spec):
         return st.sampled_from(spec.choices)
     if spec.kind == "lift_slope":
         return st.sampled_from(["2pi", "helmbold", "HELMBOLD"]) | st.floats(
-            0, 4 * math.pi, exclude_min=True
+            MIN_LIFT_SLOPE, 4 * math.pi
         )
     return inside(spec)
 

@@ -7,15 +7,25 @@ Errors name the file, the line and the offending key, before anything runs.
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 
 import yaml
 
 from .params import SPECS, Wing, make_wing
 
+MAX_FILE_BYTES = 128 * 1024  # a params file at most (config/default.yaml: 2.5 KB)
+MAX_DEPTH = 32  # mappings and sequences nested at most (a params file needs 4-5)
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads 9.77e6 as a float, as ROS 2's YAML parser does."""
+# libyaml's parser (rcl's own) when PyYAML has it: a 128 KiB file in 0.1-0.3 s where the pure
+# Python one takes 2 s, and a nesting limit of its own (1000) instead of Python's recursion.
+_Base = yaml.CSafeLoader if getattr(yaml, "__with_libyaml__", False) else yaml.SafeLoader
+
+
+class _Loader(_Base):
+    """SafeLoader (its constructor: plain data only) that also reads 9.77e6 as a float, as ROS
+    2's YAML parser does."""
 
 
 _Loader.add_implicit_resolver(
@@ -29,17 +39,49 @@ class ConfigError(ValueError):
     """A config file that cannot be used; the message names file, line and key."""
 
 
-def read_text(path: str) -> str:
-    """The text of a params file; ConfigError in one line for a directory, a file that cannot
-    be read, or one that is not UTF-8 (YAML 1.2 and rcl's parser read UTF-8): FILE:LINE and
-    the column of the first bad byte."""
+_KINDS = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
+
+
+def read_bytes(path: str, limit: int = MAX_FILE_BYTES, what: str = "params file") -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, else ConfigError in one line,
+    at once: a FIFO is opened without blocking and refused, ``/dev/zero`` or ``/dev/urandom``
+    (also through a link) are refused as devices, never read; a larger file is not read."""
     try:
-        with open(path, "rb") as f:
-            data = f.read()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a params file") from None
+        raise ConfigError(f"{path}: is a directory, not a {what}") from None
     except OSError as e:
         raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise ConfigError(f"{path}: is a directory, not a {what}")
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((k for test, k in _KINDS if test(st.st_mode)), "not a regular file")
+            raise ConfigError(f"{path}: is {kind}, not a regular file: a {what} must be one")
+        if st.st_size > limit:
+            raise ConfigError(f"{path}: {st.st_size} bytes, larger than the {limit} a {what} "
+                              "may have")  # fmt: skip
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb") as f:
+            fd = -1
+            data = f.read(limit + 1)
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(data) > limit:  # (it grew while read)
+        raise ConfigError(f"{path}: larger than the {limit} bytes a {what} may have")
+    return data
+
+
+def read_text(path: str) -> str:
+    """The text of a params file (:func:`read_bytes`); ConfigError in one line for a directory,
+    a file that is not regular or too large, one that cannot be read, or one that is not UTF-8
+    (YAML 1.2 and rcl's parser read UTF-8): FILE:LINE and the column of the first bad byte."""
+    data = read_bytes(path)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -51,20 +93,64 @@ def read_text(path: str) -> str:
         ) from None
 
 
+def _shape(path: str, root) -> None:
+    """ConfigError for an alias (``*name``: rcl refuses them, and a 'billion laughs' of nested
+    aliases expands without bound in whatever walks the tree) or nesting deeper than
+    :data:`MAX_DEPTH`. Iterative: a deep file never reaches Python's recursion limit."""
+    seen, stack = set(), [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if id(node) in seen:
+            line = node.start_mark.line + 1
+            raise ConfigError(f"{path}:{line}: a YAML alias of this node: aliases (*name) are "
+                              "not allowed in a params file")  # fmt: skip
+        seen.add(id(node))
+        if isinstance(node, yaml.CollectionNode):
+            if depth > MAX_DEPTH:
+                raise ConfigError(f"{path}:{node.start_mark.line + 1}: nested deeper than "
+                                  f"{MAX_DEPTH} levels: not a params file")  # fmt: skip
+            kids = [x for kv in node.value for x in kv] if isinstance(node, yaml.MappingNode) \
+                else node.value  # fmt: skip
+            stack.extend((k, depth + 1) for k in kids)
+
+
+def _broken(path: str, text: str, e: Exception) -> ConfigError:
+    mark = getattr(e, "problem_mark", None)
+    if isinstance(e, yaml.reader.ReaderError):  # a character YAML forbids (NUL, C0 codes)
+        pos = getattr(e, "position", None)
+        where = f":{text.count(chr(10), 0, pos) + 1}" if isinstance(pos, int) else ""
+        why = f"character #x{e.character:04x} is not allowed in YAML ({e.reason})"
+    elif isinstance(e, RecursionError):  # (the pure-Python parser only; depth is bounded)
+        where, why = "", "nested too deeply"
+    else:
+        where, why = (f":{mark.line + 1}" if mark else ""), getattr(e, "problem", e)
+    return ConfigError(f"{path}{where}: broken YAML: {' '.join(str(why).split())}")
+
+
 def _compose(path: str):
+    """(the node tree, the data) of a params file, or ConfigError in one line: read by
+    :func:`read_text`, parsed once, refused for aliases and deep nesting before anything is
+    built from it."""
     text = read_text(path)
+    loader = _Loader(text)
     try:
-        root = yaml.compose(text, Loader=_Loader)
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        if isinstance(e, yaml.reader.ReaderError):  # a character YAML forbids (NUL, C0 codes)
-            where = f":{text.count(chr(10), 0, e.position) + 1}"
-            why = f"character #x{e.character:04x} is not allowed in YAML ({e.reason})"
-        else:
-            where, why = (f":{mark.line + 1}" if mark else ""), getattr(e, "problem", e)
-        raise ConfigError(f"{path}{where}: broken YAML: {' '.join(str(why).split())}") from None
+        root = loader.get_single_node()
+        if root is not None:
+            _shape(path, root)
+        data = loader.construct_document(root) if root is not None else None
+    except (yaml.YAMLError, RecursionError) as e:
+        raise _broken(path, text, e) from None
+    finally:
+        loader.dispose()
     return root, data
+
+
+def check_file(path: str) -> bool:
+    """ConfigError in one line unless ``path`` is a params file that can be read and parsed
+    (regular, small, UTF-8, YAML, no alias, bounded nesting), before rcl sees it: rcl's own
+    refusals take two lines and do not say why. False for a file with no parameters."""
+    root, data = _compose(path)
+    return not (data is None or data == {})
 
 
 def _lines(node) -> dict:
@@ -114,8 +200,8 @@ def param_lines(path: str) -> dict[str, dict[str, int]]:
     mapping keys down to ``ros__parameters`` ('/ns/node', '/**'; a leading '/' added), a param
     the dotted path below it. Lenient: {} for a file that cannot be read or parsed."""
     try:
-        root = yaml.compose(read_text(path), Loader=_Loader)
-    except (ConfigError, yaml.YAMLError):
+        root, _ = _compose(path)
+    except ConfigError:
         return {}
     out: dict[str, dict[str, int]] = {}
 
@@ -180,7 +266,9 @@ def parse_set(items) -> dict:
 
 __all__ = [
     "ConfigError",
+    "read_bytes",
     "read_text",
+    "check_file",
     "read_sections",
     "param_lines",
     "wing_values",

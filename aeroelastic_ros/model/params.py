@@ -39,6 +39,13 @@ def _is_real(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
 
 
+MIN_LIFT_SLOPE = 0.1
+"""The smallest numeric C_Lα,n (1/rad), 1.6 % of 2π: slender-wing theory's π AR/2 at AR = 0.064,
+far outside strip theory. The floors of ``speed`` (V ≥ 1e-3) and ``frequency_ratio`` (ω̄ ≥ 1e-3)
+keep the model's 1/V² and (ω̄/V)² terms finite (1e-300 overflowed, or gave ω_F = 0); the
+dimensional form's EI, GJ and speed_m_s are held to them through the derived wing."""
+
+
 @dataclass(frozen=True)
 class Spec:
     """One parameter: its kind, allowed range (open or closed ends), default and meaning."""
@@ -60,7 +67,7 @@ class Spec:
         if self.kind == "choice":
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind == "lift_slope":
-            return "'2pi', 'helmbold' or a number in (0, 4π]"
+            return f"'2pi', 'helmbold' or a number in [{MIN_LIFT_SLOPE:g}, 4π]"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         return f"{'(' if self.lo_open else '['}{lo}, {hi}{')' if self.hi_open else ']'}"
@@ -89,7 +96,7 @@ class Spec:
             if not _is_real(value):
                 raise bad("wrong type")
             x = _to_float(value)
-            if not math.isfinite(x) or not (0.0 < x <= 4.0 * math.pi):
+            if not math.isfinite(x) or not (MIN_LIFT_SLOPE <= x <= 4.0 * math.pi):
                 raise bad()
             return x
         if not _is_real(value):
@@ -117,7 +124,7 @@ SPECS: dict[str, Spec] = {
         # --- dimensionless section form ---------------------------------------------------
         Spec("mass_ratio", "float", "mass ratio μ = m/(π ρ b²)", "-", 0, 1e5, True, forms=_S),
         Spec("frequency_ratio", "float", "ω̄ = ω_h/ω_α, uncoupled bending over torsion",
-             "-", 0, 20, True, forms=_S),
+             "-", 1e-3, 20, forms=_S),
         Spec("radius_of_gyration", "float", "r_α, radius of gyration about the elastic axis / b",
              "-", 0, 20, True, forms=_S),
         Spec("static_unbalance", "float", "x_α = S_α/(m b), CG aft of the elastic axis positive",
@@ -125,7 +132,7 @@ SPECS: dict[str, Spec] = {
         Spec("elastic_axis", "float", "a, elastic axis aft of midchord in semichords",
              "-", -1, 1, True, True, forms=_S),
         Spec("speed", "float", "speed parameter V = U/(b ω_α), normal to the elastic axis",
-             "-", 0, 100, True, forms=_S),
+             "-", 1e-3, 100, forms=_S),
         Spec("aspect_ratio", "float", "AR = (l/b) cos²Λ (held fixed when Λ changes)",
              "-", 0, 1e4, True, forms=_S),
         Spec("semichord_m", "float", "scale only: semichord b for N and SI outputs",

@@ -66,31 +66,21 @@ def rcl_error_text(e: Exception) -> str:
     return text
 
 
-def _parses(text: str) -> bool:
-    """Whether ``text`` is YAML (else rcl refuses it, in its own one line)."""
-    import yaml
-
-    try:
-        yaml.safe_load(text)
-    except yaml.YAMLError:
-        return False
-    return True
-
-
 def init(prog: str, args=None, **kwargs) -> bool:
     """``rclpy.init`` without rclpy's signal handlers (see :func:`install_stop_handlers`); False
-    (one line on stderr) when a ``--params-file`` is not UTF-8 text or a directory, or when rcl
-    refuses the arguments or a file. An empty ``--params-file`` gets a one-line warning."""
+    (one line on stderr) when a ``--params-file`` is not a params file we read
+    (:func:`~aeroelastic_ros.model.config.check_file`: regular, small, UTF-8 YAML without
+    aliases or deep nesting; refused before rcl reads it), or when rcl refuses the arguments.
+    An empty ``--params-file`` gets a one-line warning."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from ..model.config import ConfigError, param_lines, read_text
+    from ..model.config import ConfigError, check_file
 
     _ARGV[:] = list(sys.argv if args is None else args)
     try:
-        for path in _params_files(args):  # rcl says only "Error parsing a event near line 0"
-            text = read_text(path)
-            if not param_lines(path) and _parses(text):  # rcl takes it for no parameters
+        for path in _params_files(args):  # rcl: "Error parsing a event near line 0" and a
+            if not check_file(path):  # second line "Failed to parse global arguments"
                 print(f"{prog}: warning: {path}: empty params file (no parameters): running on "
                       "the defaults", file=sys.stderr, flush=True)  # fmt: skip
     except ConfigError as e:
