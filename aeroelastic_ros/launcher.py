@@ -29,6 +29,7 @@ from .bringup import NODES, NodeLaunch
 
 FASTDDS_LOCALHOST = Path(__file__).with_name("fastdds_localhost.xml")  # UDP on 127.0.0.1 only
 OWN_CLOCK = {bringup.CLOCK_SOURCE}  # publishes /clock, so it runs on wall time
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}  # blocked in a child until its handlers are in
 CLEAN = {0, -signal.SIGINT, 128 + signal.SIGINT}  # a child that honoured SIGINT
 
 
@@ -122,17 +123,26 @@ class Launch:
         stream.close()
 
     def _start(self, name: str, cmd: list[str], env: dict):
-        proc = subprocess.Popen(
-            cmd,
-            env=env,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            errors="replace",
-            bufsize=1,
-            process_group=0,  # Ctrl-C reaches the launcher only; it forwards SIGINT once
-        )
+        # The child starts with SIGINT and SIGTERM blocked (the mask is inherited over exec, a
+        # signal sent meanwhile stays pending): the node's entry point unblocks them once its
+        # own handlers are in, so a stop that lands in the interpreter's start-up (before any
+        # code of ours runs; "Fatal Python error: init_import_site" from a KeyboardInterrupt)
+        # is taken by those handlers instead.
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        try:
+            proc = subprocess.Popen(
+                cmd,
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                errors="replace",
+                bufsize=1,
+                process_group=0,  # Ctrl-C reaches the launcher only; it forwards SIGINT once
+            )
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
         self.procs[name] = proc
         t = threading.Thread(target=self._read, args=(name, proc.stdout), daemon=True)
         t.start()

@@ -63,6 +63,9 @@ def _exit(code: int) -> None:
 def _run(name: str) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM, PARENT_DIED):
         signal.signal(sig, _quit_at_once)
+    # started by the launcher with them blocked (launcher.STOP_SIGNALS): one that came during
+    # the interpreter's start-up is pending and is taken now, by the handler above
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
     if not _follow_parent():
         return 0
     # one BLAS thread (before numpy loads OpenBLAS; the monitor's worker inherits it): the model's
