@@ -41,8 +41,12 @@ def cmd_reindex(path: str) -> int:
         print(f"bag reindex: {path}: cannot write the repaired copy: {exc}", file=sys.stderr)
         return 1
     for r in done.repairs:
+        bad = ""
+        if r.damaged_chunks:
+            at, why = r.damaged_chunks[0]
+            bad = f"{len(r.damaged_chunks)} damaged chunk(s) dropped (first at byte {at}: {why}), "
         print(
-            f"bag reindex: {r.path}: {r.messages} messages kept, the cut tail "
+            f"bag reindex: {r.path}: {r.messages} messages kept, {bad}the cut tail "
             f"({r.dropped_bytes} bytes) dropped; the original is {r.kept_as}"
         )
     if done.metadata:

@@ -130,18 +130,22 @@ def write(folder: str, document: dict) -> str:
     return path
 
 
+MAX_METADATA_BYTES = 4 * 1024 * 1024
+
+
 def load(folder: str) -> dict | None:
     """The ``rosbag2_bagfile_information`` map of ``folder/metadata.yaml``; None if it has none."""
+    from aeroelastic_ros.model.config import ConfigError, read_bytes
+
     path = os.path.join(folder, METADATA_FILE)
-    try:
-        with open(path, "rb") as f:
-            text = f.read().decode("utf-8")
-    except FileNotFoundError:
+    if not os.path.lexists(path):
         return None
+    try:  # a regular file of at most 4 MiB: a FIFO or a link to /dev/zero is refused, not read
+        text = read_bytes(path, MAX_METADATA_BYTES, METADATA_FILE).decode("utf-8")
+    except ConfigError as exc:
+        raise BagError(str(exc)) from None
     except UnicodeDecodeError as exc:
         raise BagError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise BagError(f"{path}: cannot read it: {exc.strerror or exc}") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -18,12 +18,13 @@ from dataclasses import dataclass, field
 import zstandard
 from mcap.exceptions import EndOfFile, McapError, RecordLengthLimitExceeded
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Header, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Header, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from aeroelastic_ros.bag import metadata as bag_metadata
 from aeroelastic_ros.bag.layout import MAGIC, METADATA_FILE, BagError, check_mcap_file, folder_files
 
+MAX_CHUNK_BYTES = 64 * 1024 * 1024  # a chunk's uncompressed size at most (the recorder: 768 KiB)
 READ_AHEAD = 20000  # messages decoded ahead of a paced consumer by :func:`read_ahead`
 # What a damaged record raises inside the mcap reader (CRCValidationError is a ValueError).
 _DAMAGED = (McapError, struct.error, ValueError, zstandard.ZstdError)
@@ -75,6 +76,7 @@ class McapFile:
     def __init__(self, path: str):
         self.path = path
         self.size = check_mcap_file(path)
+        self._check_header()
         self.finished, self.summary = self._read_summary()
         self.incomplete = ""
         self.end_of_data = self.size  # where the last complete record ends
@@ -84,9 +86,9 @@ class McapFile:
                 cid: _info(ch, self.summary.schemas.get(ch.schema_id))
                 for cid, ch in self.summary.channels.items()
             }
-        else:  # every channel declared before the end of the data: one linear pass
-            self.channels = {}
-            for _ in self._linear(set()):
+        else:  # every channel declared before the end of the data: one linear pass (damaged
+            self.channels = {}  # chunks skipped here: reading their messages is the BagError)
+            for _ in self._linear(set(), salvage=True):
                 pass
 
     def _read_summary(self):
@@ -97,19 +99,54 @@ class McapFile:
             f.seek(0)
             try:
                 summary = SeekingReader(f, record_size_limit=self.size).get_summary()
-            except _DAMAGED as exc:
+            except (*_DAMAGED, *_TRUNCATED, OSError) as exc:  # (OSError: a seek off the file)
                 raise BagError(f"{self.path}: damaged footer or summary: {exc}") from None
+        for ix in summary.chunk_indexes if summary is not None else ():
+            self._check_chunk_size(ix.uncompressed_size, ix.chunk_start_offset)
         return True, summary
 
-    def _records(self) -> Iterator:
-        """Records in file order (chunks broken up) up to the end of the data; a read that runs
-        out of file mid-record ends them and sets ``incomplete``; other damage is a BagError."""
+    def _check_header(self) -> None:
+        """BagError unless a complete Header record follows the magic (``head -c 9``, ``-c 17``
+        or the magic and then text are not bags: there is nothing to repair)."""
         with open(self.path, "rb") as f:
-            records = StreamReader(f, validate_crcs=True, record_size_limit=self.size).records
+            f.seek(len(MAGIC))
+            head = f.read(9)
+        length = struct.unpack_from("<Q", head, 1)[0] if len(head) == 9 else 0
+        if len(head) < 9 or head[0] != 0x01 or len(MAGIC) + 9 + length > self.size:
+            raise BagError(f"{self.path}: no complete MCAP header record after the magic "
+                           f"({self.size} bytes): not a bag, or one cut at its start")  # fmt: skip
+
+    def _check_chunk_size(self, n: int, where: int) -> None:
+        """BagError for a chunk that would decompress to more than :data:`MAX_CHUNK_BYTES` (a
+        1.7 MB file can hold a zstd chunk of 1.5 GiB of zeros), before it is decompressed."""
+        if n > MAX_CHUNK_BYTES:
+            raise BagError(f"{self.path}: the chunk at byte {where} would decompress to {n} "
+                           f"bytes, more than the {MAX_CHUNK_BYTES} a chunk may have")  # fmt: skip
+
+    def _records(self, salvage: bool = False) -> Iterator:
+        """Records in file order (chunks broken up, each checked against
+        :data:`MAX_CHUNK_BYTES` first) up to the end of the data; a read that runs out of file
+        mid-record ends them and sets ``incomplete``; other damage is a BagError. ``salvage``: a
+        chunk that does not read (CRC, decompression) is counted in ``damaged_chunks`` and
+        skipped, as ``mcap recover`` does, instead."""
+        self.damaged_chunks = []  # (byte offset, why) of the chunks skipped by a salvage
+        with open(self.path, "rb") as f:
+            records = StreamReader(f, validate_crcs=True, record_size_limit=self.size,
+                                   emit_chunks=True).records  # fmt: skip
             while True:
                 start = f.tell()
                 try:
-                    yield next(records)
+                    record = next(records)
+                    if isinstance(record, Chunk):
+                        self._check_chunk_size(record.uncompressed_size, start)
+                        try:
+                            yield from breakup_chunk(record, validate_crc=True)
+                        except _DAMAGED as exc:
+                            if not salvage:
+                                raise
+                            self.damaged_chunks.append((start, " ".join(str(exc).split())))
+                        continue
+                    yield record
                 except StopIteration:
                     return
                 except _TRUNCATED as exc:
@@ -123,15 +160,17 @@ class McapFile:
                         + (f"; {cut}" if start < self.size else ", a record boundary")
                     )
                     return
+                except BagError:
+                    raise
                 except _DAMAGED as exc:
                     raise BagError(f"{self.path}: damaged near byte {start}: {exc}") from None
 
-    def _linear(self, wanted: set[str] | None) -> Iterator[tuple[ChannelInfo, Message]]:
+    def _linear(self, wanted: set[str] | None, salvage: bool = False):
         """``(ChannelInfo, Message)`` of the wanted topics in file order; counts every message
         per channel in ``scan_counts``."""
         schemas: dict[int, Schema] = {}
         counts = self.scan_counts = {}
-        for record in self._records():
+        for record in self._records(salvage):
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):
@@ -146,9 +185,12 @@ class McapFile:
                 if wanted is None or info.topic in wanted:
                     yield info, record
 
-    def messages(self, wanted: set[str] | None, file_order: bool) -> Iterator[BagMessage]:
-        if self.summary is None or not self.summary.chunk_indexes:
-            source = self._linear(wanted)
+    def messages(self, wanted: set[str] | None, file_order: bool,
+                 salvage: bool = False) -> Iterator[BagMessage]:  # fmt: skip
+        """The messages; ``salvage``: a linear read that skips the chunks that do not read
+        (``damaged_chunks``), for :func:`~aeroelastic_ros.bag.reindex.reindex`."""
+        if salvage or self.summary is None or not self.summary.chunk_indexes:
+            source = self._linear(wanted, salvage)
         else:
             source = self._indexed(wanted, file_order)
         for info, msg in source:
@@ -198,8 +240,9 @@ class Bag:
     def _header(path: str) -> Header | None:
         with open(path, "rb") as f:
             try:
-                return SeekingReader(f).get_header()
-            except _TRUNCATED:
+                size = os.fstat(f.fileno()).st_size
+                return SeekingReader(f, record_size_limit=max(size, 1)).get_header()
+            except (*_TRUNCATED, *_DAMAGED):
                 return None
 
     def note(self) -> str:

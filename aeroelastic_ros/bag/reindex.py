@@ -6,7 +6,10 @@ there, but indexed readers refuse the file. :func:`reindex` rewrites each such f
 header, schemas, channels, messages (log/publish time, sequence, bytes) and chunk compression,
 plus summary and indexes, keeps the original beside it as ``<file>.crashed``, and writes the
 folder's ``metadata.yaml``. ``ros2 bag reindex`` only rewrites ``metadata.yaml``; this also
-rewrites the file, so it needs free space for one copy of it. A finished bag is left alone.
+rewrites the file, so it needs free space for one copy of it. Every chunk of every file, finished
+or not, is read first (CRC, decompression, :data:`~aeroelastic_ros.bag.reader.MAX_CHUNK_BYTES`):
+a chunk that does not read is dropped and counted, what reads is kept, as ``mcap recover`` does,
+and ``metadata.yaml`` is written to match. A finished bag whose chunks all read is left alone.
 """
 
 import os
@@ -34,6 +37,7 @@ class Repair:
     kept_as: str
     messages: int
     dropped_bytes: int
+    damaged_chunks: list = field(default_factory=list)  # (byte offset, why) of each one dropped
 
 
 @dataclass
@@ -52,6 +56,13 @@ def _chunk_compression(path: str) -> str:
             if isinstance(record, Chunk):
                 return record.compression or "none"
     return "none"
+
+
+def _damaged(f: McapFile) -> bool:
+    """Whether a finished file has a chunk that does not read (a linear pass over all)."""
+    for _ in f.messages(None, file_order=True, salvage=True):
+        pass
+    return bool(f.damaged_chunks)
 
 
 def _rewrite(src: McapFile, header, dst: str) -> tuple[int, int]:
@@ -79,7 +90,7 @@ def _rewrite(src: McapFile, header, dst: str) -> tuple[int, int]:
                 info.metadata,
             )
         count = 0
-        for m in src.messages(None, file_order=True):
+        for m in src.messages(None, file_order=True, salvage=True):
             writer.add_message(
                 channel_ids[m.channel.id], m.log_time, m.data, m.publish_time, m.sequence
             )
@@ -100,15 +111,12 @@ def reindex(path: str) -> Reindexed:
     original is then untouched)."""
     bag = Bag(path)
     result = Reindexed(path)
-    for f in bag.files:
-        if f.summary is not None:
-            continue
+    todo = [f for f in bag.files if f.summary is None or _damaged(f)]
+    for f in todo:
         kept = f.path + CRASHED_SUFFIX
         if os.path.exists(kept):
             raise BagError(f"{kept} is in the way (an earlier repair?); move it elsewhere first")
-    for f in bag.files:
-        if f.summary is not None:
-            continue
+    for f in todo:
         tmp, kept = f.path + ".reindex", f.path + CRASHED_SUFFIX
         if os.path.exists(tmp):
             os.unlink(tmp)  # a leftover of an interrupted repair: ours, never the data
@@ -119,7 +127,7 @@ def reindex(path: str) -> Reindexed:
             raise BagError(f"{tmp}: the rewritten file does not read back; original untouched")
         os.rename(f.path, kept)
         os.rename(tmp, f.path)
-        result.repairs.append(Repair(f.path, kept, count, dropped))
+        result.repairs.append(Repair(f.path, kept, count, dropped, list(f.damaged_chunks)))
     if bag.folder and (result.repairs or bag.metadata is None):
         result.metadata = write_metadata(bag.folder, [f.path for f in bag.files])
     return result

@@ -237,7 +237,7 @@ def main(argv=None) -> int:
                 finished = player.play_once()
             except BagError as exc:  # damaged beyond a cut tail: found only while reading
                 log.error(str(exc))
-                return 1
+                return 2  # bad input (docs/robustness.md)
             if not finished or not args.loop:
                 break
         player.wait_acked(ACK_TIMEOUT_S)

@@ -111,7 +111,7 @@ def main(argv=None) -> int:
         collector = collect(bag, color_by=args.color_by, phase_stride=args.phase_stride)
     except ValueError as e:  # BagError (damaged beyond a cut tail, undecodable) or no topic
         print(f"view: {e}", file=sys.stderr)
-        return 1
+        return 2  # bad input (docs/robustness.md)
     mode = "save" if args.output else "spawn"
     # write next to the target and rename on success: a failed run leaves no half file behind
     tmp = f"{args.output}.part" if args.output else ""
