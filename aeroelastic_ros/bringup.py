@@ -13,6 +13,8 @@ build their nodes from :func:`plan`: the same names, parameters, namespace and r
                    saying so in one line), ``serve``, ``save`` or ``none`` (no bridge)
 ``use_sim_time``   ``true``: every node but the simulator follows its clock
 ``rate_factor``    sim seconds per wall second (``''``: the config's, else 1)
+``bag``            the recorder's bag folder, as ``ros2 bag record -o`` (``''``: the
+                   recorder's ``bags/<UTC timestamp>[_<namespace>]``; a name taken gets ``-2``...)
 =================  ==========================================================================
 
 The launch's own parameters (sim time, hold, viewer, rate) come after the config, in a params
@@ -40,6 +42,8 @@ ARGUMENTS = {  # name -> (default text, description); the launch file declares t
     "viewer": ("spawn", "rerun bridge: spawn (save without a display), serve, save or none"),
     "use_sim_time": ("true", "every node but the simulator follows its clock (true, false)"),
     "rate_factor": ("", "sim seconds per wall second ('' = the config's, else 1; 0 = free-run)"),
+    "bag": ("", "the recorder's bag folder, as ros2 bag record -o ('' = bags/<UTC "
+                "timestamp>_<namespace>; a name taken gets -2, -3 ...)"),
 }  # fmt: skip
 _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -67,6 +71,7 @@ class Options:
     viewer: str = "spawn"
     use_sim_time: bool = True
     rate_factor: float | None = None
+    bag: str = ""  # the recorder's output ('' = its own default)
 
 
 def _namespace(text: str) -> str:
@@ -87,7 +92,7 @@ def _bool(name: str, text) -> bool:
     return low == "true"
 
 
-def options(config=None, namespace="", viewer="spawn", use_sim_time="true", rate_factor=""):
+def options(config=None, namespace="", viewer="spawn", use_sim_time="true", rate_factor="", bag=""):
     """:class:`Options` from the arguments as text (launch configurations are strings);
     ValueError in one line for a bad one. ``config`` None: :func:`default_config`; 'none' or ''
     (``ros2 launch`` cannot pass an empty value): no file."""
@@ -109,8 +114,11 @@ def options(config=None, namespace="", viewer="spawn", use_sim_time="true", rate
             spec = NODE_SPECS["rate_factor"]
             raise ValueError(f"rate_factor {rate_factor!r} is invalid: allowed "
                              f"{spec.range_text()}") from None  # fmt: skip
+    bag = str(bag).strip()
+    if "\n" in bag or "\x00" in bag:
+        raise ValueError(f"bag {bag!r} is invalid: one path on one line")
     opts = Options(config, _namespace(str(namespace)), viewer, _bool("use_sim_time", use_sim_time),
-                   rate)  # fmt: skip
+                   rate, bag)  # fmt: skip
     if opts.namespace and opts.config:
         _check_sections_reach(opts.config, opts.namespace)
     return opts
@@ -164,6 +172,8 @@ def plan(opts: Options, nodes=NODES, hold_timeout: float = 20.0) -> list[NodeLau
             params["use_sim_time"] = opts.use_sim_time
         if name == "rerun_bridge":
             params["mode"] = opts.viewer
+        if name == "recorder" and opts.bag:
+            params["output"] = opts.bag
         out.append(NodeLaunch(name, opts.namespace, params, list(remaps)))
     return out
 

@@ -341,7 +341,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("config", nargs="?", default=None,
                    help="parameter file (default: the package's config/default.yaml; 'none': no "
                    "file, every node on its own defaults, the embedded wing)")  # fmt: skip
-    for name in ("namespace", "viewer", "use_sim_time", "rate_factor"):  # as demo.launch.py's
+    for name in ("namespace", "viewer", "use_sim_time", "rate_factor", "bag"):  # demo.launch.py's
         default, text = bringup.ARGUMENTS[name]
         p.add_argument(f"--{name.replace('_', '-')}", default=default, help=text)
     p.add_argument(
@@ -373,7 +373,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """``aeroelastic-ros run [CONFIG] [--namespace NS] [--viewer V] [--use-sim-time B]
-    [--rate-factor R] [--nodes a,b] [--domain N] [--ros-args ...]`` (after run)."""
+    [--rate-factor R] [--bag DIR] [--nodes a,b] [--domain N] [--ros-args ...]`` (after run)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     extra = []
     if "--ros-args" in argv:
@@ -398,7 +398,7 @@ def main(argv=None) -> int:
 
     try:  # the file, its wing and the nodes' sections before any node starts: file:line, key
         opts = bringup.options(args.config, args.namespace, args.viewer, args.use_sim_time,
-                               args.rate_factor)  # fmt: skip
+                               args.rate_factor, args.bag)  # fmt: skip
         if opts.config and read_sections(opts.config)[0].get("/**"):
             load_wing(opts.config)
         if opts.config:

@@ -44,11 +44,11 @@
     schedule_tau_w: [1.0]
     period_s: 0.0                 # 0: no periodic events
     periodic_kind: "blast"
-    periodic_amplitude: 0.02      # main job (default 1.0)
+    periodic_amplitude: 0.02
     periodic_tau_p: 15.0
     periodic_tau_w: 1.0
     demand_kind: "blast"
-    demand_amplitude: 0.02        # main job (default 1.0)
+    demand_amplitude: 0.02
     demand_tau_p: 15.0
     demand_tau_w: 1.0
     demand_lead_s: 0.25           # on-demand events start this far ahead of the sim clock it heard

@@ -1,7 +1,7 @@
 """ROS 2 launch file: the aeroelastic_ros nodes of one wing.
 
     ros2 launch aeroelastic_ros demo.launch.py [config:=FILE] [namespace:=NS]
-        [viewer:=spawn|serve|save|none] [use_sim_time:=true|false] [rate_factor:=R]
+        [viewer:=spawn|serve|save|none] [use_sim_time:=true|false] [rate_factor:=R] [bag:=DIR]
 
 The nodes, their parameters, namespace and remappings come from aeroelastic_ros/bringup.py, as
 for ``aeroelastic-ros run`` (same arguments: ``--namespace``, ``--viewer``, ...). The simulator

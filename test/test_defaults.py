@@ -24,10 +24,8 @@ NODE_DEFAULTS = {  # node -> {parameter: its default}, from each node's own tabl
     "recorder": {k: s.default for k, s in recording.NODE_SPECS.items()},
     "rerun_bridge": {k: s.default for k, s in bridge.NODE_SPECS.items()},
 }  # fmt: skip
-MAIN_JOB = {  # the main job's choices in default.yaml, each marked 'main job' there
-    ("pulse_injector", "periodic_amplitude"),
-    ("pulse_injector", "demand_amplitude"), *(("pulse_injector", k)
-                                              for k in injector.SCHEDULE_KEYS),
+MAIN_JOB = {  # the main job's choices in default.yaml, each marked 'main job' there: only its
+    *(("pulse_injector", k) for k in injector.SCHEDULE_KEYS),  # schedule (one blast at 2 s)
 }  # fmt: skip
 
 

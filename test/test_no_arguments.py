@@ -103,6 +103,28 @@ def test_each_bare_node_publishes_and_listens_as_documented(bare):
     sent = json.loads(pr.msgs("/wing/events")[-1].data)
     fb = pr.feedback()[-1]
     assert fb["id"] == sent["id"] and fb["accepted"], fb
+    # the embedded demand blast is the safe one of config/default.yaml (0.02, not 1.0): the wing
+    # answers it in its linear range and the simulator flies on (no amplitude-limit stop)
+    assert (sent["kind"], sent["amplitude"], sent["tau_p"]) == ("blast", 0.02, 15.0), sent
+    assert "t_start" not in sent  # bare nodes are on wall time
+    b = make_wing({}).values["chord_m"] / 2.0
+
+    def stamp(m):
+        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+    t_fb = stamp(pr.msgs("/wing/joint_states")[-1])  # wall time: applied at the next step
+    t_end = t_fb + 1.5
+    wait_for(lambda: stamp(pr.msgs("/wing/joint_states")[-1]) > t_end or exited(), 60,
+             "1.5 s of telemetry after the blast")  # fmt: skip
+    after = [m for m in pr.msgs("/wing/joint_states") if t_fb - 0.5 <= stamp(m) <= t_end]
+    xi = max(abs(m.position[0]) / b for m in after)
+    alpha = max(abs(m.position[1]) for m in after)
+    # peaks 0.054 rad and 0.19 (`aeroelastic-ros simulate config/default.yaml --pulse blast
+    # --amplitude 0.02 --tau-p 15 --tau-end 300`; 2.7 rad and 9.6 at amplitude 1.0): within a
+    # fifth of the simulator's limits (0.5 rad, 2.0)
+    assert len(after) > 1000 and 0.0 < alpha < 0.1 and xi < 0.4, (len(after), xi, alpha)
+    assert "amplitude limit" not in procs["simulator"].err + procs["simulator"].out
+    assert "stopped" not in _status(pr, "simulator: integration").message
     reset = pr.node.create_client(Trigger, "/simulator/reset")
     assert reset.wait_for_service(timeout_sec=30)
     assert call(reset.call_async(Trigger.Request()), 30).success

@@ -535,11 +535,9 @@ def test_sigterm_finishes_and_restarted_publishers_are_picked_up(tmp_path, ros_e
     "case, params, message",
     [
         ("under_a_file", [], "cannot write the bag"),
-        ("exists", [], "already exists"),
         # the house's one refusal (the Spec table): name, value, allowed range
         ("bad_compression", ["compression:=gzip"], "'compression' = 'gzip' is invalid: allowed"),
         ("bad_chunk", ["chunk_size:=0"], "'chunk_size' = 0 is invalid: allowed [1,"),
-        ("bag_folder_exists", [], "already exists"),
         ("bad_regex", ["topic_regex:='('"], "is not a regular expression"),
     ],
 )
@@ -549,12 +547,6 @@ def test_bad_configuration_is_one_line_and_exit_2(tmp_path, ros_env, case, param
     output = tmp_path / "out"
     if case == "under_a_file":
         output = blocker / "sub" / "out"
-    if case == "exists":
-        output = blocker
-    if case == "bag_folder_exists":  # a bag is never written into (or over) another bag
-        output = tmp_path / "old"
-        output.mkdir()
-        (output / "old_0.mcap").write_text("x")
     rec = start_recorder(ros_env, tmp_path, output, params)
     assert rec.wait(timeout=60) == 2
     lines = text(rec.err_path).strip().splitlines()
@@ -562,8 +554,35 @@ def test_bad_configuration_is_one_line_and_exit_2(tmp_path, ros_env, case, param
     assert lines[0].startswith("recorder: ") and message in lines[0]
     assert blocker.read_text() == "x"
     assert not (tmp_path / "out").exists()
-    if case == "bag_folder_exists":
-        assert os.listdir(output) == ["old_0.mcap"]
+
+
+@pytest.mark.parametrize("case", ["a_file", "a_bag_folder", "a_bag_file", "both_taken"])
+def test_a_name_taken_gets_a_suffix_and_nothing_is_overwritten(tmp_path, ros_env, case):
+    """A recorder never exits for a name: what exists is left as it was, the bag goes to the
+    next free NAME-2, NAME-3 ... and the console says where."""
+    output, first = tmp_path / "old", "old-2"
+    if case == "a_file":
+        output.write_text("x")
+    if case in ("a_bag_folder", "both_taken"):  # a bag is never written into (or over) another
+        output.mkdir()
+        (output / "old_0.mcap").write_text("x")
+    if case == "both_taken":
+        (tmp_path / "old-2").write_text("x")
+        first = "old-3"
+    if case == "a_bag_file":
+        output, first = tmp_path / "old.mcap", "old-2.mcap"
+        output.write_text("x")
+    before = {p.name: p.read_text() for p in tmp_path.rglob("*") if p.is_file()}
+    rec = start_recorder(ros_env, tmp_path, output)
+    wait_for(lambda: "recording to" in text(rec.err_path) or rec.poll() is not None, 60,
+             "the recorder's first line")  # fmt: skip
+    assert stop(rec) == 0, text(rec.err_path)
+    log = text(rec.err_path)
+    assert f"{output} already exists (not overwritten): recording to {tmp_path / first}" in log
+    bag = tmp_path / first
+    assert bag.is_file() if first.endswith(".mcap") else (bag / "metadata.yaml").is_file()
+    after = {p.name: p.read_text() for p in tmp_path.rglob("*") if p.name in before}
+    assert after == before
 
 
 if __name__ == "__main__":

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import datetime
 import os
 
 from ..model.params import Spec
@@ -18,7 +17,7 @@ NODE_SPECS: dict[str, Spec] = {
         Spec("url", "str", "gRPC address of a viewer or server (mode grpc)",
              default="rerun+http://127.0.0.1:9876/proxy"),
         Spec("rrd_path", "str", ".rrd file to write (mode save; a spawn without a display "
-             "falls back to it, or to bags/rerun-<UTC>.rrd)",
+             "falls back to it; '' = bags/rerun-<UTC>_<namespace>.rrd)",
              default=""),
         Spec("port", "int", "port on 127.0.0.1 (modes spawn, serve)", "-", 1, 65535,
              default=9876),
@@ -44,6 +43,19 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def default_rrd() -> str:
-    now = datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%SZ")
-    return os.path.join("bags", f"rerun-{now}.rrd")
+def default_rrd(namespace: str = "") -> str:
+    """``bags/rerun-<UTC timestamp>[_<namespace>].rrd``, as the recorder names its bag, with
+    ``-2``, ``-3`` ... when taken; the name is claimed (an empty file created exclusively) so that
+    two bridges started in one second never write one file."""
+    from .recording import default_output, unique_outputs
+
+    stem = os.path.join("bags", "rerun-" + os.path.basename(default_output(namespace=namespace)))
+    os.makedirs("bags", exist_ok=True)
+    for path in unique_outputs(stem + ".mcap"):
+        path = path[: -len(".mcap")] + ".rrd"
+        try:
+            with open(path, "x"):
+                return path
+        except FileExistsError:
+            continue
+    raise ValueError(f"{stem}.rrd and its suffixed names are all taken")

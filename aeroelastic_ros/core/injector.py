@@ -46,7 +46,9 @@ def _field(name: str, f: str, kind: str, description: str, default) -> Spec:
 
 def _group(g: str, what: str) -> list[Spec]:
     kind = Spec(f"{g}_kind", "choice", f"kind of {what}", choices=KINDS, default="blast")
-    defaults = {"amplitude": 1.0, "tau_p": 15.0, "tau_w": 1.0}
+    # 0.02: a blast that stays in the linear range of the embedded wing (|alpha| well under the
+    # simulator's 0.5 rad limit); 1.0 drove it past its amplitude limit within 12 ms.
+    defaults = {"amplitude": 0.02, "tau_p": 15.0, "tau_w": 1.0}
     return [kind] + [_field(f"{g}_{f}", f, "float", f"{_WHAT[f]} of {what}", d)
                      for f, d in defaults.items()]  # fmt: skip
 

@@ -6,7 +6,10 @@
   declares its :class:`~aeroelastic_ros.model.params.Spec` table with descriptors and ranges
   (:mod:`.ros_params`) and checks run-time changes against the same table;
 * publishes ``/diagnostics`` statuses named ``"<node>: <task>"`` (the node's namespace in front
-  when it has one), stamped with the node's clock or a given sim stamp;
+  when it has one), stamped with the node's clock or a given sim stamp; a consumer of the
+  telemetry adds its ``"<node>: input"`` status (:meth:`AeroNode.loss_status`, the loss of every
+  stream it counts: WARN at the first lost sample, ERROR past 1 %, :mod:`~..core.loss`) and a
+  console line at most once a second naming what was lost;
 * makes **polled** subscriptions for the 1 kHz telemetry: the executor never wakes for them;
   a timer takes every queued message at once (:meth:`AeroNode.take`) as serialized bytes, so a
   sample costs one ``rcl_take`` and no executor pass, wait-set rebuild or message decoding.
@@ -14,6 +17,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -22,6 +26,8 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from ..core.loss import LossWatch
+from ..core.telemetry import StampCounter
 from ..model.params import Spec
 from . import qos, ros_params, runner
 
@@ -117,6 +123,22 @@ class AeroNode(Node):
         st.level, st.message = LEVEL[level], message
         st.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
         return st
+
+    def watch_loss(self, counters: Mapping[str, StampCounter]) -> None:
+        """Count these streams (topic -> counter) in :meth:`loss_status`."""
+        self._loss = LossWatch(counters)
+
+    def loss_status(self) -> tuple[str, str, DiagnosticStatus]:
+        """(level, message, the ``input`` status) of the watched streams' loss now; logs the
+        console line of :class:`~..core.loss.LossWatch` when it has one."""
+        level, message, line = self._loss.check(time.monotonic())
+        if line:
+            self.get_logger().warning(line)
+        values: dict = {}
+        for topic, c in self._loss.counters.items():
+            values.update(c.as_dict(f"{topic}_"))
+        text = message or "no sample lost"
+        return level, message, self.status("input", level, text, values)
 
     def publish_status(self, *statuses: DiagnosticStatus, stamp_ns: int | None = None) -> None:
         msg = DiagnosticArray(status=list(statuses))

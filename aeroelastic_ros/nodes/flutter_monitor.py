@@ -62,6 +62,10 @@ class FlutterMonitor(AeroNode):
             if p["sweep_pitch"]
             else None
         )
+        streams = {qos.PHASE: self.core.phase}
+        if self.joint_sub is not None:
+            streams[qos.JOINT_STATES] = self.core.alpha
+        self.watch_loss({self.resolve_topic_name(t): c for t, c in streams.items()})
         self.create_subscription(String, qos.CONFIG, self._on_config, qos.LATCHED)
         self.create_subscription(String, qos.EVENTS_TOPIC, self._on_event, qos.EVENTS, raw=True)
         self.create_subscription(String, qos.FEEDBACK, self._on_feedback, qos.EVENTS, raw=True)
@@ -174,7 +178,7 @@ class FlutterMonitor(AeroNode):
         extra.update(prediction_values(self.sweep.prediction, len(self.sweep.points)))
         extra.update({f"sweep_{k}": v for k, v in core.tracker.counts.items()})
         level, msg, values = phase_status(state, extra, level_of(state["verdict"]))
-        statuses = [self.status("phase space", level, msg, values)]
+        statuses = [self.status("phase space", level, msg, values), self.loss_status()[2]]
         if self.last_step:
             statuses.append(self.status("sweep", "ok", self.last_step["message"],
                                         self.last_step["values"]))  # fmt: skip

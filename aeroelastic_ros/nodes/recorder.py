@@ -23,13 +23,16 @@ from ..bag import definitions
 from ..bag.qos import subscription_qos
 from ..bag.writer import BagWriter
 from ..contracts import parse_config
+from ..core.loss import worse
 from ..core.recording import (
     DISCOVERY_PERIOD_S,
     DRAIN_PERIOD_S,
     FLUSH_PERIOD_S,
+    MAX_SUFFIX,
     NODE_SPECS,
     SUBSCRIPTION_DEPTH,
     resolve_output,
+    unique_outputs,
 )
 from ..core.telemetry import StampCounter, read_stamps, read_string
 from . import qos, runner
@@ -59,14 +62,24 @@ class Recorder(AeroNode):
             self._regex = re.compile(regex) if regex else None
         except re.error as exc:
             raise ConfigError(f"topic_regex {regex!r} is not a regular expression: {exc}") from None
-        path = resolve_output(p["output"])
+        wanted = path = resolve_output(p["output"], ns)
         try:
             os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-            self.writer = BagWriter(path, chunk_size=p["chunk_size"], compression=p["compression"])
-        except FileExistsError:
-            raise ConfigError(f"output {path} already exists; not overwriting it") from None
+            for path in unique_outputs(wanted):  # a name taken is never a reason to stop
+                try:
+                    self.writer = BagWriter(path, chunk_size=p["chunk_size"],
+                                            compression=p["compression"])  # fmt: skip
+                    break
+                except FileExistsError:
+                    continue
+            else:
+                raise ConfigError(f"output {wanted} and its {MAX_SUFFIX - 1} suffixed names "
+                                  "are all taken")  # fmt: skip
         except OSError as exc:
             raise ConfigError(f"cannot write the bag {path}: {exc.strerror or exc}") from None
+        if path != wanted:
+            self.get_logger().warning(f"{wanted} already exists (not overwritten): recording "
+                                      f"to {path}")  # fmt: skip
         self._subs: dict[str, tuple] = {}  # topic -> (subscription, channel id)
         self._skipped: set[str] = set()
         self._error_logged = False
@@ -76,6 +89,7 @@ class Recorder(AeroNode):
         self.finished = False
         self._config_topic = self.resolve_topic_name(qos.CONFIG)
         self.counters = {self.resolve_topic_name(t): StampCounter() for t in qos.TELEMETRY_TOPICS}
+        self.watch_loss(self.counters)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self.get_logger().info(f"recording to {path}")
 
@@ -177,12 +191,15 @@ class Recorder(AeroNode):
             level, message = "warn", "no topic to record yet"
         else:
             level, message = "ok", f"recording {len(self._subs)} topics"
+        loss_level, lost, loss = self.loss_status()
+        if lost:  # loss is loud: the bag's own status says it too
+            level, message = worse(level, loss_level), f"{message}; {lost}"
         values = {"messages_written": w.messages, "payload_bytes": w.payload_bytes,
                   "bytes": w.file_bytes, "file": os.path.abspath(w.path),
                   "topics": " ".join(sorted(self._subs))}  # fmt: skip
         for topic, c in self.counters.items():
             values.update(c.as_dict(f"{topic.rsplit('/', 1)[-1]}_"))
-        self.publish_status(self.status("bag", level, message, values))
+        self.publish_status(self.status("bag", level, message, values), loss)
 
     def close(self) -> bool:
         """Write what is still queued and finish the bag (summary section). True if complete."""

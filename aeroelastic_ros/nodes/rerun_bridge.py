@@ -62,10 +62,13 @@ class RerunBridge(AeroNode):
         )  # fmt: skip
         self.mode, rrd = p["mode"], p["rrd_path"]
         if self.mode == "spawn" and not has_display():
-            self.mode, rrd = "save", rrd or default_rrd()
+            self.mode, rrd = "save", rrd or default_rrd(ns)
             os.makedirs(os.path.dirname(os.path.abspath(rrd)), exist_ok=True)
             self.get_logger().warning(f"no display (DISPLAY and WAYLAND_DISPLAY unset): saving "
                                       f"to {rrd} instead; open it with `rerun {rrd}`")  # fmt: skip
+        elif self.mode == "save" and not rrd:  # as the recorder's output: a name of its own
+            rrd = default_rrd(ns)
+            self.get_logger().info(f"saving to {rrd}; open it with `rerun {rrd}`")
         self.rec = rr.RecordingStream("aeroelastic_ros")
         bp = make_blueprint(window_s=p["window_s"], phase_window_s=p["phase_window_s"])
         self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=rrd, port=p["port"])
@@ -74,6 +77,7 @@ class RerunBridge(AeroNode):
         self._last_flush, self.max_gap_s, self.max_flush_s = None, 0.0, 0.0
         self._last_log = time.monotonic()
         self.counters = {qos.JOINT_STATES: StampCounter(), qos.PHASE: StampCounter()}
+        self.watch_loss({self.resolve_topic_name(t): c for t, c in self.counters.items()})
         self.joint_sub = self.create_polled_subscription(JointState, qos.JOINT_STATES,
                                                          qos.TELEMETRY_IN)  # fmt: skip
         self.phase_sub = self.create_polled_subscription(PointStamped, qos.PHASE, qos.TELEMETRY_IN)
@@ -137,10 +141,9 @@ class RerunBridge(AeroNode):
         values.update({f"logged_{k}": v for k, v in sorted(self.logged.items())})
         values.update(max_flush_gap_ms=round(1e3 * self.max_gap_s),
                       max_flush_ms=round(1e3 * self.max_flush_s))  # fmt: skip
-        lost = sum(c.missing for c in self.counters.values())
-        level, msg = ("warn", f"{lost} samples lost") if lost else ("ok", "logging")
-        text = f"{msg} ({self.mode}: {self.where})"
-        self.publish_status(self.status("logging", level, text, values))
+        level, lost, loss = self.loss_status()
+        text = f"{lost or 'logging'} ({self.mode}: {self.where})"
+        self.publish_status(self.status("logging", level, text, values), loss)
 
     def close(self) -> None:
         """Log what is still queued and close the recording (the .rrd gets its footer)."""

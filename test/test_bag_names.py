@@ -1,0 +1,105 @@
+"""Bag names that never collide: the README's two-wing recipe started from one folder in the same
+second (``--namespace left`` and ``--namespace right``, no bag named) gives two complete bags and
+two ``.rrd`` files, each named with its namespace; a name taken gets ``-2`` (never an exit), and
+``--bag`` / ``bag:=`` name the recorder's folder as ``ros2 bag record -o`` does.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import signal
+import time
+
+import pytest
+import yaml
+from helpers import wait_for
+from test_robustness_support import Proc
+
+from aeroelastic_ros import bringup
+from aeroelastic_ros.core.recording import default_output, resolve_output, unique_outputs
+
+NODES = "simulator,recorder,rerun_bridge"
+
+
+def test_default_names_carry_the_namespace():
+    now = datetime.datetime(2026, 12, 21, 23, 0, 56, tzinfo=datetime.UTC)
+    assert default_output(now) == os.path.join("bags", "20261221T230056Z")
+    assert default_output(now, "/left") == os.path.join("bags", "20261221T230056Z_left")
+    assert default_output(now, "/a/b") == os.path.join("bags", "20261221T230056Z_a_b")
+    assert resolve_output("", "/right").endswith("Z_right")
+    assert list(unique_outputs("x/run"))[:3] == ["x/run", "x/run-2", "x/run-3"]
+    assert list(unique_outputs("x/run.mcap"))[:2] == ["x/run.mcap", "x/run-2.mcap"]
+
+
+def test_the_bag_argument_names_the_recorders_output():
+    opts = bringup.options("none", "left", "none", "true", "", "flight7")
+    nodes = {n.name: n for n in bringup.plan(opts)}
+    assert nodes["recorder"].params["output"] == "flight7"
+    assert all("output" not in n.params for k, n in nodes.items() if k != "recorder")
+    assert (
+        "output"
+        not in {n.name: n for n in bringup.plan(bringup.options("none"))}["recorder"].params
+    )
+    with pytest.raises(ValueError, match="one path on one line"):
+        bringup.options("none", bag="a\nb")
+
+
+def _complete(bag):
+    """(message count, topics) of a finished bag folder, read by rosbags; metadata.yaml agrees."""
+    from rosbags.highlevel import AnyReader
+
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    with AnyReader([bag]) as reader:
+        n = sum(1 for _ in reader.messages())
+        topics = {c.topic for c in reader.connections}
+    assert n == meta["message_count"] > 0, (bag, n, meta["message_count"])
+    return n, topics
+
+
+def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    args = ["--viewer", "save", "--nodes", NODES, "--rate-factor", "1"]
+    runs = {ns: Proc("aeroelastic-ros", ["run", "--namespace", ns, *args], env, tmp_path / "logs",
+                     f"-{ns}", cwd=tmp_path)
+            for ns in ("left", "right")}  # fmt: skip
+    # and a third with the name it is given, twice: the second takes 'flight-2'
+    named = {k: Proc("aeroelastic-ros", ["run", "--namespace", k, "--bag", "flight", *args], env,
+                     tmp_path / "logs", f"-{k}", cwd=tmp_path)
+             for k in ("n1", "n2")}  # fmt: skip
+    every = {**runs, **named}
+    try:
+        for ns, p in every.items():
+            wait_for(lambda p=p: "recording /" in p.out or p.poll() is not None, 180,
+                     f"{ns}'s recorder")  # fmt: skip
+            assert p.poll() is None, p.out[-3000:]
+        time.sleep(5.0)  # a few seconds of flight in each
+        for p in every.values():
+            p.p.send_signal(signal.SIGINT)
+        for ns, p in every.items():
+            assert p.p.wait(90) == 128 + signal.SIGINT, p.out[-3000:]
+            assert "all stopped cleanly" in p.out, p.out[-3000:]
+            assert ns in ("n1", "n2") or "already exists" not in p.out, p.out[-3000:]
+    finally:
+        for p in every.values():
+            p.kill()
+    bags = sorted(d.name for d in (tmp_path / "bags").iterdir() if d.is_dir())
+    assert len(bags) == 2 and bags[0].endswith("Z_left") and bags[1].endswith("Z_right"), bags
+    for name, ns in zip(bags, ("left", "right"), strict=True):
+        _, topics = _complete(tmp_path / "bags" / name)
+        assert f"/{ns}/wing/joint_states" in topics, topics
+        assert not [t for t in topics if t.startswith("/" + ({"left", "right"} - {ns}).pop())]
+    flights = sorted(d.name for d in tmp_path.iterdir() if d.name.startswith("flight"))
+    assert flights == ["flight", "flight-2"], flights
+    owners = set()
+    for name in flights:
+        _, topics = _complete(tmp_path / name)
+        owners |= {t.split("/")[1] for t in topics if t.endswith("/wing/joint_states")}
+    assert owners == {"n1", "n2"}
+    taken = [p for p in named.values() if "already exists (not overwritten)" in p.out]
+    assert len(taken) == 1, [p.out[-2000:] for p in named.values()]
+    rrds = sorted(p.name for p in (tmp_path / "bags").glob("rerun-*.rrd"))
+    assert len(rrds) == 4 and sum(r.endswith("_left.rrd") for r in rrds) == 1, rrds
+    assert all((tmp_path / "bags" / r).stat().st_size > 0 for r in rrds)
