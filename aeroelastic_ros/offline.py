@@ -96,9 +96,17 @@ def _section(path: str, node: str) -> tuple[dict, dict]:
 
     check_node_sections(path)
     sections, _ = read_sections(path)
-    lines = {**param_lines(path).get("/**", {}), **param_lines(path).get("/" + node, {})}
-    values = {**sections.get("/**", {}), **sections.get(node, {}), **sections.get("/" + node, {})}
+    names = _names(node)  # as rcl: '/**', then '/**/<node>', then the node's own name
+    lines, values = {}, {}
+    for name in ("/**", *names):
+        lines.update(param_lines(path).get("/" + name.lstrip("/"), {}))
+        values.update(sections.get(name, {}))
     return values, lines
+
+
+def _names(node: str) -> tuple[str, ...]:
+    """The section names that reach ``node`` (not '/**'), as config/default.yaml writes them."""
+    return (f"/**/{node}", node, f"/{node}")
 
 
 def _where(path: str, lines: dict, message: str, names) -> str:
@@ -121,8 +129,9 @@ def load_setup(config: str, schedule: str) -> FlightSetup:
             sim[name] = v if spec.kind == "bool" else spec.check(v)
         except ValueError as e:
             raise ConfigError(_where(config, lines, str(e), [name])) from None
-    if not {"pulse_injector", "/pulse_injector"} & set(read_sections(schedule)[0]):
-        raise ConfigError(f"{schedule}: no 'pulse_injector:' section (the injector's schedule)")
+    if not set(_names("pulse_injector")) & set(read_sections(schedule)[0]):
+        raise ConfigError(f"{schedule}: no 'pulse_injector:' (or '/**/pulse_injector:') section "
+                          "(the injector's schedule)")  # fmt: skip
     given, where = {}, {}
     for path in dict.fromkeys((config, schedule)):  # as --params-file CONFIG --params-file FILE
         values, lines = _section(path, "pulse_injector")

@@ -19,5 +19,6 @@ DIAGNOSTICS = "/diagnostics"
 CLOCK = "/clock"
 TELEMETRY = (JOINT_STATES, PHASE, LOAD_FACTOR, AERO_LOAD)
 """The four 1 kHz topics of every sample, in the order the simulator publishes them."""
-RECORDED = (*TELEMETRY, CONFIG, EVENTS, FEEDBACK, ESTIMATE, PREDICTION, DIAGNOSTICS)
-"""What the recorder records by default: every topic but /clock."""
+RECORDED = (*TELEMETRY, CONFIG, EVENTS, FEEDBACK, ESTIMATE, PREDICTION, DIAGNOSTICS, CLOCK)
+"""What the recorder records by default: every topic (``/clock`` too, 10 a second: the bag
+holds the sim time of its log times)."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import datetime
 import os
+import re
 import signal
 import time
 
@@ -45,19 +46,34 @@ def test_the_bag_argument_names_the_recorders_output():
         bringup.options("none", bag="a\nb")
 
 
-def _complete(bag):
-    """(message count, topics) of a finished bag folder, read by rosbags; metadata.yaml agrees."""
+def _complete(bag, since_ns, epoch_ns=None):
+    """(message count, topics) of a finished bag folder, read by rosbags; metadata.yaml agrees,
+    and its starting time (rosbags reads it from metadata.yaml) is a date of this test, not 1970.
+    With ``epoch_ns`` (the recorder's E of log_time = E + sim time): the recorded /clock says so.
+    """
     from rosbags.highlevel import AnyReader
 
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     with AnyReader([bag]) as reader:
         n = sum(1 for _ in reader.messages())
         topics = {c.topic for c in reader.connections}
+        assert since_ns <= reader.start_time <= time.time_ns(), (since_ns, reader.start_time)
+        clock = [c for c in reader.connections if c.topic.endswith("/clock")]
+        if epoch_ns is not None:
+            lags = [t - epoch_ns - (m.clock.sec * 10**9 + m.clock.nanosec)
+                    for c, t, raw in reader.messages(connections=clock)
+                    for m in [reader.deserialize(raw, c.msgtype)]]  # fmt: skip
+            assert len(lags) > 10 and max(abs(x) for x in lags) < 0.5e9, lags
     assert n == meta["message_count"] > 0, (bag, n, meta["message_count"])
     return n, topics
 
 
+def _epoch(out: str) -> int:
+    return int(re.search(r"log_time = sim time \+ (\d+) ns", out).group(1))
+
+
 def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
+    since = time.time_ns()
     env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
     env.pop("DISPLAY", None)
     env.pop("WAYLAND_DISPLAY", None)
@@ -72,10 +88,14 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
     every = {**runs, **named}
     try:
         for ns, p in every.items():
-            wait_for(lambda p=p: "recording /" in p.out or p.poll() is not None, 180,
-                     f"{ns}'s recorder")  # fmt: skip
+            wait_for(lambda p=p, ns=ns: f"recording /{ns}/wing/joint_states" in p.out
+                     or p.poll() is not None, 180, f"{ns}'s recorder on its wing")  # fmt: skip
             assert p.poll() is None, p.out[-3000:]
-        time.sleep(5.0)  # a few seconds of flight in each
+        for ns, p in every.items():  # and the bridge logging
+            wait_for(lambda p=p: "logging to rerun" in p.out or p.poll() is not None, 120, ns)
+        # a few seconds of flight in each; the simulator's flutter worker imports scipy in its
+        # first seconds, and a SIGINT then is the robustness suite's case, not this one's
+        time.sleep(15.0)
         for p in every.values():
             p.p.send_signal(signal.SIGINT)
         for ns, p in every.items():
@@ -88,14 +108,14 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
     bags = sorted(d.name for d in (tmp_path / "bags").iterdir() if d.is_dir())
     assert len(bags) == 2 and bags[0].endswith("Z_left") and bags[1].endswith("Z_right"), bags
     for name, ns in zip(bags, ("left", "right"), strict=True):
-        _, topics = _complete(tmp_path / "bags" / name)
-        assert f"/{ns}/wing/joint_states" in topics, topics
+        _, topics = _complete(tmp_path / "bags" / name, since, _epoch(runs[ns].out))
+        assert f"/{ns}/wing/joint_states" in topics and f"/{ns}/clock" in topics, topics
         assert not [t for t in topics if t.startswith("/" + ({"left", "right"} - {ns}).pop())]
     flights = sorted(d.name for d in tmp_path.iterdir() if d.name.startswith("flight"))
     assert flights == ["flight", "flight-2"], flights
     owners = set()
     for name in flights:
-        _, topics = _complete(tmp_path / name)
+        _, topics = _complete(tmp_path / name, since)
         owners |= {t.split("/")[1] for t in topics if t.endswith("/wing/joint_states")}
     assert owners == {"n1", "n2"}
     taken = [p for p in named.values() if "already exists (not overwritten)" in p.out]

@@ -1,11 +1,13 @@
 """The recorder under ``use_sim_time`` logs on its node clock, as ``ros2 bag record
---use-sim-time``: every message's ``log_time`` is sim time (the simulator's /clock), a little
-after its header stamp, never wall time; the bag then plays from the folder and from its file.
+--use-sim-time``, counted from the wall time E at which it started: every message's ``log_time``
+is E + sim time (the simulator's /clock), a little after E + its header stamp, so the bag's
+starting_time is a date, not 1970; the bag then plays from the folder and from its file.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
@@ -23,6 +25,7 @@ CLOCK_PERIOD_S = 0.01
 
 
 def test_log_time_is_sim_time_under_use_sim_time(tmp_path, record_property):
+    since_ns = time.time_ns()
     env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
     bag = tmp_path / "simbag"
     topics = "[" + ", ".join(f"'{t}'" for t in TELEMETRY) + "]"
@@ -45,16 +48,19 @@ def test_log_time_is_sim_time_under_use_sim_time(tmp_path, record_property):
         rec.kill()
     with open(metadata_path(str(bag))) as f:
         meta = yaml.safe_load(f)["rosbag2_bagfile_information"]
-    assert meta["starting_time"]["nanoseconds_since_epoch"] < 60e9  # sim time, not the epoch
+    epoch = int(re.search(r"log_time = sim time \+ (\d+) ns", rec.err).group(1))
+    assert since_ns < epoch < start_wall_ns
+    start = meta["starting_time"]["nanoseconds_since_epoch"]
+    assert epoch <= start < epoch + 60e9  # E + sim time: a date of this test, not 1970
     lags, logs = [], []
     with open(storage_file(str(bag)), "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         for _, _, message, ros in reader.iter_decoded_messages(topics=TELEMETRY):
             stamp = ros.header.stamp.sec * 1_000_000_000 + ros.header.stamp.nanosec
-            lags.append(message.log_time - stamp)
-            logs.append(message.log_time)
+            lags.append(message.log_time - epoch - stamp)
+            logs.append(message.log_time - epoch)
     assert len(logs) > 1000, len(logs)
-    assert max(logs) < start_wall_ns / 1000  # far below the wall clock (about 1.8e18 ns)
+    assert max(logs) < 60e9  # sim time since E, which is seconds of this test
     assert logs == sorted(logs)  # the node clock at each drain, never going back
     # a message is logged when taken, at its node's sim time then: the last /clock its executor
     # took (one clock period old, or more when the executor was busy; -44 ms seen under load)

@@ -95,6 +95,8 @@ class Player:
         for info in sorted(bag.channels.values(), key=lambda c: c.id):
             if args.topics and info.topic not in args.topics:
                 continue
+            if args.clock and info.topic == qos.CLOCK_TOPIC:
+                continue  # --clock publishes its own, from the log times
             if info.topic in self.publishers:
                 continue
             msg_type = definitions.message_class(info.type)

@@ -14,7 +14,8 @@ __all__ = ["DEFAULT_TOPICS", "NODE_SPECS", "default_output", "resolve_output", "
 COMPRESSIONS = ("lz4", "none", "zstd")
 DEFAULT_CHUNK_SIZE = 768 * 1024  # the mcap C++ writer's default, which rosbag2 uses
 DEFAULT_TOPICS = list(topics.RECORDED)
-"""docs/interfaces.md, every topic except /clock (names relative to the node's namespace)."""
+"""docs/interfaces.md, every topic and /clock (names relative to the node's namespace; a launch
+with a namespace remaps /clock to the wing's own)."""
 SUBSCRIPTION_DEPTH = 10000
 DRAIN_PERIOD_S = 0.1  # a wake-up of the executor costs about 1 ms: 10 a second
 DISCOVERY_PERIOD_S = 0.5

@@ -3,8 +3,11 @@
 Topics are discovered from the ROS graph every half second (a restarted simulator's are picked
 up). Every subscription is polled: a timer takes everything queued every ``DRAIN_PERIOD_S`` and
 writes it, so 4 kHz of telemetry costs no executor pass per message. ``log_time`` is the
-recorder's clock at the take (sim time under ``use_sim_time``, as ``ros2 bag record
---use-sim-time``), else the receive time DDS reports; ``publish_time`` is the send time. The
+receive time DDS reports; under ``use_sim_time`` it is the recorder's sim time at the take counted
+from the wall time E at which the recorder started (``log_time = E + sim time``, E in its first
+log line), so a sim-time bag's ``starting_time`` is a date, not 1970, and log times are spaced
+in sim time exactly (``ros2 bag record --use-sim-time`` logs bare sim time); the header stamps
+and the recorded ``/clock`` carry the sim time itself. ``publish_time`` is the send time. The
 telemetry topics are counted against their stamps (``/diagnostics``: received, lost). The open
 chunk is closed twice a second, so a killed recorder leaves a file readable up to its last
 complete chunk; SIGINT / SIGTERM finish the bag.
@@ -91,7 +94,9 @@ class Recorder(AeroNode):
         self.counters = {self.resolve_topic_name(t): StampCounter() for t in qos.TELEMETRY_TOPICS}
         self.watch_loss(self.counters)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
-        self.get_logger().info(f"recording to {path}")
+        self.sim_epoch_ns = time.time_ns() if self._sim_time else 0
+        since = f"; log_time = sim time + {self.sim_epoch_ns} ns" if self._sim_time else ""
+        self.get_logger().info(f"recording to {path}{since}")
 
     def start(self) -> None:
         """Begin discovery, draining, chunk flushing and diagnostics."""
@@ -135,7 +140,7 @@ class Recorder(AeroNode):
         can arrive in the other order, one of them a drain later, so the newest
         ``REORDER_NS`` of sends wait for the next drain (``final``: none wait). ``log_time`` is
         the receive time, made non-decreasing in that order."""
-        now = self.get_clock().now().nanoseconds if self._sim_time else None
+        now = self.sim_epoch_ns + self.get_clock().now().nanoseconds if self._sim_time else None
         got = self._held
         for topic, (sub, channel) in list(self._subs.items()):
             taken = self.take(sub, info=True)
