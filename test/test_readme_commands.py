@@ -17,6 +17,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -95,11 +96,10 @@ def test_a_documented_command_runs(folder, command):
         p = subprocess.Popen(argv, cwd=tmp, env=env, stdout=f, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL)  # fmt: skip
     try:
-        wait_for(lambda: "started simulator" in log.read_text() or p.poll() is not None, 240,
-                 lambda: f"{command}: the simulator to start: {log.read_text()[-2000:]}")  # fmt: skip
-        assert p.poll() is None, log.read_text()[-3000:]
-        wait_for(lambda: "sim time starts" in log.read_text() or p.poll() is not None, 120,
+        wait_for(lambda: "sim time starts" in log.read_text() or p.poll() is not None, 300,
                  lambda: f"{command}: sim time: {log.read_text()[-2000:]}")  # fmt: skip
+        assert p.poll() is None, log.read_text()[-3000:]
+        time.sleep(15.0)  # past the flutter worker's first seconds (its scipy import)
         assert p.poll() is None, log.read_text()[-3000:]
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=120)
