@@ -11,6 +11,7 @@ stops the launch with one line naming it.
 """
 
 import os
+import sys
 
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
@@ -56,5 +57,9 @@ def generate_launch_description():
     if discovery == "LOCALHOST":  # Fast DDS's sockets on 127.0.0.1 too (docs/security.md)
         profile = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_LOCALHOST))
         actions.append(SetEnvironmentVariable("FASTRTPS_DEFAULT_PROFILES_FILE", profile))
+    if not sys.stdout.isatty() and "RCUTILS_COLORIZED_OUTPUT" not in os.environ:
+        # emulate_tty keeps the nodes' lines unbuffered, and makes rcutils colour them: no
+        # colour codes in a log redirected to a file or pipe
+        actions.append(SetEnvironmentVariable("RCUTILS_COLORIZED_OUTPUT", "0"))
     actions.append(OpaqueFunction(function=_nodes))
     return LaunchDescription(actions)
