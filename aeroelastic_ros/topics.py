@@ -17,6 +17,7 @@ ESTIMATE = "wing/flutter_estimate"
 PREDICTION = "wing/flutter_prediction"
 DIAGNOSTICS = "/diagnostics"
 CLOCK = "/clock"
+SECTION_MARKERS = "wing/section_markers"
 TELEMETRY = (JOINT_STATES, PHASE, LOAD_FACTOR, AERO_LOAD)
 """The four 1 kHz topics of every sample, in the order the simulator publishes them."""
 RECORDED = (*TELEMETRY, CONFIG, EVENTS, FEEDBACK, ESTIMATE, PREDICTION, DIAGNOSTICS, CLOCK)

@@ -50,6 +50,8 @@ NODE_SPECS: dict[str, Spec] = {
              "subscribe to /clock (0: start at once)", "-", 0, 1000, default=0),
         Spec("wait_for_clock_timeout_s", "float", "longest wall-time hold (either wait); then "
              "sim time starts anyway, with a warning", "s", 0, 3600, default=10.0),
+        Spec("marker_period_s", "float", "wall-time period of wing/section_markers, the "
+             "section drawn for Foxglove and RViz (0: none)", "s", 0, 10, default=1 / 30),
     ]
 }  # fmt: skip
 """The simulator node's own parameters (the wing's are :data:`~.model.params.SPECS`)."""

@@ -18,7 +18,8 @@ from rclpy.qos import (
 
 __all__ = [
     "AERO_LOAD", "CLOCK", "CLOCK_TOPIC", "CONFIG", "DIAGNOSTICS", "DIAGNOSTICS_TOPIC", "ESTIMATE",
-    "EVENTS", "EVENTS_TOPIC", "FEEDBACK", "JOINT_STATES", "LATCHED", "LOAD_FACTOR", "PHASE",
+    "EVENTS", "EVENTS_TOPIC", "FEEDBACK", "JOINT_STATES", "LATCHED", "LOAD_FACTOR", "MARKERS",
+    "PHASE", "SECTION_MARKERS",
     "PREDICTION", "SENSOR", "TELEMETRY", "TELEMETRY_IN", "TELEMETRY_TOPICS", "TOPIC_QOS",
     "profile",
 ]  # fmt: skip
@@ -32,6 +33,7 @@ from ..topics import (  # noqa: E402  the names, re-exported beside their profil
     LOAD_FACTOR,
     PHASE,
     PREDICTION,
+    SECTION_MARKERS,
 )
 from ..topics import CLOCK as CLOCK_TOPIC  # noqa: E402
 from ..topics import DIAGNOSTICS as DIAGNOSTICS_TOPIC  # noqa: E402
@@ -70,6 +72,9 @@ DIAGNOSTICS_IN = profile(500)
 """A listener of /diagnostics from several nodes (the bridge takes it every 0.25 s)."""
 CLOCK = profile(1, reliable=False)
 """/clock: best effort, keep_last 1."""
+MARKERS = profile(1)
+"""wing/section_markers: reliable (RViz's default subscription is reliable), volatile, keep_last 1:
+a viewer wants the newest section only."""
 SENSOR = qos_profile_sensor_data
 """Subscriber side for consumers that may lag (best effort)."""
 
@@ -85,4 +90,5 @@ TOPIC_QOS: dict[str, QoSProfile] = {
     PREDICTION: LATCHED,
     DIAGNOSTICS_TOPIC: DIAGNOSTICS,
     CLOCK_TOPIC: CLOCK,
+    SECTION_MARKERS: MARKERS,
 }

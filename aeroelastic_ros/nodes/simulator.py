@@ -30,19 +30,44 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
 
 from ..contracts import EventError, feedback, parse_event
 from ..core.flutter_points import FlutterPoints
 from ..core.pacing import Pacer, set_realtime
+from ..core.section_markers import FRAME, section_points
 from ..core.simulation import NODE_DYNAMIC, NODE_SPECS, Limits, SimulationCore
 from ..core.telemetry import read_string
 from ..model.params import SPECS
+from ..model.statespace import OUTPUTS
 from . import qos, ros_params, runner
 from .base import AeroNode, stamp
 from .event_intake import EventIntake
 from .hold import Hold
 
 _FREE_RUN_BATCH = 50  # samples per check of the flags in free-run
+_H, _ALPHA = OUTPUTS.index("h"), OUTPUTS.index("alpha")
+
+
+def _section_markers() -> MarkerArray:
+    """The three markers of wing/section_markers (namespace ``wing_section``: 0 the chord line,
+    1 the elastic axis, 2 the centre of gravity) in frame ``wing``; positions set per publish."""
+    from geometry_msgs.msg import Point
+
+    out = []
+    for i, (kind, rgb) in enumerate([(Marker.LINE_STRIP, (0.2, 0.6, 1.0)),
+                                     (Marker.SPHERE, (1.0, 0.6, 0.1)),
+                                     (Marker.SPHERE, (0.3, 0.9, 0.3))]):  # fmt: skip
+        m = Marker(ns="wing_section", id=i, type=kind, action=Marker.ADD)
+        m.header.frame_id = FRAME
+        m.pose.orientation.w = 1.0
+        m.color.r, m.color.g, m.color.b, m.color.a = (*rgb, 1.0)
+        if kind == Marker.LINE_STRIP:
+            m.points = [Point(), Point()]
+        out.append(m)
+    return MarkerArray(markers=out)
+
+
 _RECOMPUTED = "applied; tau_start recomputed after a speed/sweep change"
 
 
@@ -80,6 +105,12 @@ class Simulator(AeroNode):
             else None
         )
         self._clock_msg, self._last_clock_ns = ClockMsg(), None
+        self.pub_markers = (
+            self.create_publisher(MarkerArray, qos.SECTION_MARKERS, qos.MARKERS)
+            if p["marker_period_s"] > 0
+            else None
+        )
+        self._markers, self._next_marker = _section_markers(), 0.0
         self.pub_lock = threading.Lock()  # feedback, config and diagnostics: several threads
         self.intake = EventIntake(self, self._on_events, p["max_events_per_s"])
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -183,6 +214,29 @@ class Simulator(AeroNode):
         for pub, data in zip(self.telemetry_pubs, self.core.telemetry(ns, y), strict=True):
             pub.publish(data)
         self._publish_clock(ns)
+        if self.pub_markers is not None:
+            now = time.monotonic()
+            if now >= self._next_marker:  # wall time: a viewer's rate, also in free-run
+                self._next_marker = now + self.p["marker_period_s"]
+                self._publish_markers(ns, float(y[_H]), float(y[_ALPHA]))
+
+    def _publish_markers(self, ns: int, h: float, alpha: float) -> None:
+        """wing/section_markers: the chord line at (h, α), the elastic axis and the centre of
+        gravity (:mod:`..core.section_markers`), stamped with the sample's sim time."""
+        w = self.core.wing
+        pts = section_points(w.b, w.a, w.x_alpha, h, alpha)
+        chord, ea, cg = self._markers.markers
+        for m in (chord, ea, cg):
+            m.header.stamp = stamp(ns)
+        (le, te) = chord.points
+        le.x, le.z = pts["leading_edge"]
+        te.x, te.z = pts["trailing_edge"]
+        ea.pose.position.x, ea.pose.position.z = pts["elastic_axis"]
+        cg.pose.position.x, cg.pose.position.z = pts["cg"]
+        chord.scale.x = 0.02 * w.b
+        for m in (ea, cg):
+            m.scale.x = m.scale.y = m.scale.z = 0.1 * w.b
+        self.pub_markers.publish(self._markers)
 
     def _publish_clock(self, ns: int, force: bool = False) -> None:
         if self.pub_clock is None:
