@@ -208,8 +208,10 @@ def cmd_fly(args) -> int:
     if os.path.lexists(args.bag):
         raise ValueError(f"--bag {args.bag}: exists already; not overwriting it")
     parent = os.path.dirname(os.path.abspath(args.bag))
-    if not os.path.isdir(parent):
-        raise ValueError(f"--bag {args.bag}: no folder {parent}")
+    try:  # as the recorder (and ros2 bag record -o): the folders above the bag are made
+        os.makedirs(parent, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"--bag {args.bag}: no folder {parent} ({e.strerror})") from None
     if not re.fullmatch(r"[A-Za-z0-9._:-]{1,60}", args.id_prefix):
         raise ValueError(f"--id-prefix {args.id_prefix!r}: allowed 1-60 of A-Z a-z 0-9 . _ : -")
     setup = load_setup(args.config, args.schedule)

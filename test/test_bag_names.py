@@ -82,7 +82,8 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
                      f"-{ns}", cwd=tmp_path)
             for ns in ("left", "right")}  # fmt: skip
     # and a third with the name it is given, twice: the second takes 'flight-2'
-    named = {k: Proc("aeroelastic-ros", ["run", "--namespace", k, "--bag", "flight", *args], env,
+    lean = ["--viewer", "none", "--nodes", "simulator,recorder", "--rate-factor", "1"]
+    named = {k: Proc("aeroelastic-ros", ["run", "--namespace", k, "--bag", "flight", *lean], env,
                      tmp_path / "logs", f"-{k}", cwd=tmp_path)
              for k in ("n1", "n2")}  # fmt: skip
     every = {**runs, **named}
@@ -91,7 +92,7 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
             wait_for(lambda p=p, ns=ns: f"recording /{ns}/wing/joint_states" in p.out
                      or p.poll() is not None, 180, f"{ns}'s recorder on its wing")  # fmt: skip
             assert p.poll() is None, p.out[-3000:]
-        for ns, p in every.items():  # and the bridge logging
+        for ns, p in runs.items():  # and the bridge logging
             wait_for(lambda p=p: "logging to rerun" in p.out or p.poll() is not None, 120, ns)
         # a few seconds of flight in each; the simulator's flutter worker imports scipy in its
         # first seconds, and a SIGINT then is the robustness suite's case, not this one's
@@ -121,5 +122,5 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
     taken = [p for p in named.values() if "already exists (not overwritten)" in p.out]
     assert len(taken) == 1, [p.out[-2000:] for p in named.values()]
     rrds = sorted(p.name for p in (tmp_path / "bags").glob("rerun-*.rrd"))
-    assert len(rrds) == 4 and sum(r.endswith("_left.rrd") for r in rrds) == 1, rrds
+    assert len(rrds) == 2 and rrds[0].endswith("Z_left.rrd") and rrds[1].endswith("Z_right.rrd")
     assert all((tmp_path / "bags" / r).stat().st_size > 0 for r in rrds)

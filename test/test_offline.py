@@ -306,8 +306,8 @@ def test_cli_refuses_bad_input_in_one_line_and_writes_nothing(flight, tmp_path, 
         ((DEFAULT, "--schedule", sched, "--duration", -1, "--bag", tmp_path / "b"), "duration"),
         ((DEFAULT, "--schedule", sched, "--duration", 1, "--bag", tmp_path / "b",
           "--id-prefix", "a b"), "--id-prefix"),
-        ((DEFAULT, "--schedule", sched, "--duration", 1, "--bag", tmp_path / "no" / "b"),
-         "no folder"),
+        ((DEFAULT, "--schedule", sched, "--duration", 1, "--bag", bad / "no" / "b"),
+         "no folder"),  # under a file: the folders above a bag are made where they can be
     ]  # fmt: skip
     for args, why in cases:
         rc = main(["fly", *map(str, args)])

@@ -52,7 +52,7 @@ ROS2 = shown("ros2")
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
-    """A user's folder: config/, my_events.yaml, and bags/run from a short flight."""
+    """A user's folder (no bags/ yet): config/, my_events.yaml, bags/run from a short flight."""
     tmp = tmp_path_factory.mktemp("readme")
     (tmp / "config").symlink_to(ROOT / "config")
     text = (ROOT / "config" / "default.yaml").read_text()

@@ -115,7 +115,7 @@ BRIDGE_CASES = [
     ("color_span_s", "nan", "non-finite"), ("color_span_s", "inf", "non-finite"),
     ("color_span_s", "abc", "wrong type"), ("port", "0", "below"), ("port", "70000", "above"),
     ("port", "abc", "wrong type"), ("url", "http://127.0.0.1:1/", "bad url"),
-    ("rrd_path", "''", "empty in save mode"), ("rrd_path", "/nonexistent/x.rrd", "no folder"),
+    ("rrd_path", "/nonexistent/x.rrd", "no folder"),  # '' in save mode: bags/rerun-<UTC>.rrd
     ("window_s", "-1.0", "below"), ("window_s", "2e6", "above"), ("window_s", "nan", "non-finite"),
     ("window_s", "abc", "wrong type"), ("phase_window_s", "-1.0", "below"),
     ("phase_window_s", "inf", "non-finite"), ("phase_window_s", "abc", "wrong type"),
