@@ -8,8 +8,8 @@
     cg_chord: 0.43               # from the leading edge
     mass_per_length: 35.71       # kg/m
     inertia_per_length: 8.64     # kg·m, about the elastic axis
-    EI: 9.77e6                   # N·m²
-    GJ: 0.987e6                  # N·m²
+    bending_stiffness: 9.77e6    # EI, N·m²
+    torsional_stiffness: 0.987e6 # GJ, N·m²
     air_density: 1.225           # kg/m³
     speed_m_s: 120.0             # U∞, m/s (below flutter)
     sweep_deg: 0.0

@@ -80,19 +80,49 @@ def test_a_partial_section_wing_names_every_missing_parameter():
 
 def test_a_partial_dimensional_wing_names_every_missing_parameter():
     with pytest.raises(ValueError) as e:
-        make_wing({"EI": 1e6, "speed_m_s": 50.0})
-    missing = [k for k in STRUCTURE if k != "EI"] + ["sweep_deg"]
+        make_wing({"bending_stiffness": 1e6, "speed_m_s": 50.0})
+    missing = [k for k in STRUCTURE if k != "bending_stiffness"] + ["sweep_deg"]
     _all_named(str(e.value), missing)
     assert "'speed_m_s'" not in str(e.value) and "embedded Goland wing" in str(e.value)
 
 
 def test_a_partial_file_is_refused_in_one_line_naming_every_missing_key(tmp_path):
     lines = (CONFIG / "default.yaml").read_text().splitlines()
-    drop = ("chord_m:", "GJ:", "sweep_deg:")
+    drop = ("chord_m:", "torsional_stiffness:", "sweep_deg:")
     path = tmp_path / "partial.yaml"
     path.write_text("\n".join(ln for ln in lines if not ln.strip().startswith(drop)) + "\n")
     with pytest.raises(ConfigError) as e:
         load_wing(str(path))
     msg = str(e.value)
     assert msg.startswith(f"{path}: missing parameters "), msg
-    _all_named(msg, ["GJ", "chord_m", "sweep_deg"])
+    _all_named(msg, ["torsional_stiffness", "chord_m", "sweep_deg"])
+
+
+@pytest.mark.parametrize("old, new", [("EI", "bending_stiffness"), ("GJ", "torsional_stiffness")])
+def test_the_old_stiffness_names_are_refused_with_a_pointer_to_the_new(tmp_path, old, new):
+    """EI and GJ are bending_stiffness and torsional_stiffness (snake_case, as every other
+    parameter); the old names get one line naming the new one, wherever they are given."""
+    from aeroelastic_ros.model.flutter_map import Axis
+    from aeroelastic_ros.model.params import renamed
+    from aeroelastic_ros.nodes.keys import check_node_sections
+
+    want = f"parameter '{old}' is now '{new}' ({SPECS[new].description}, N·m²): write {new}"
+    assert renamed(old) == want and "\n" not in want
+    with pytest.raises(ValueError) as e:
+        make_wing({**EMBEDDED, old: 1e6})
+    assert str(e.value) == want
+    text = (CONFIG / "default.yaml").read_text().replace(f"    {new}:", f"    {old}:")
+    path = tmp_path / "old.yaml"
+    path.write_text(text)
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if ln.strip().startswith(old))
+    with pytest.raises(ConfigError) as e:
+        load_wing(str(path))
+    assert str(e.value) == f"{path}:{line}: {want}"
+    with pytest.raises(ValueError) as e:
+        Axis.parse(f"{old}=1e6:2e6:2")
+    assert str(e.value) == f"--grid '{old}=1e6:2e6:2': {want}"
+    section = tmp_path / "node.yaml"
+    section.write_text(f"/**/simulator:\n  ros__parameters:\n    {old}: 1.0e6\n")
+    with pytest.raises(ValueError) as e:
+        check_node_sections(str(section))
+    assert str(e.value) == f"{want} ({section}:3)"

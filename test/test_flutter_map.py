@@ -176,6 +176,6 @@ def test_bad_grids_are_refused_before_solving(goland):
     with pytest.raises(ValueError, match="sweep_deg"):
         flutter_map(goland, [Axis.parse("sweep_deg=0:95:3")])
     with pytest.raises(ValueError, match="one or two different"):
-        flutter_map(goland, [Axis.parse("GJ=1e6:2e6:2")] * 2)
+        flutter_map(goland, [Axis.parse("torsional_stiffness=1e6:2e6:2")] * 2)
     with pytest.raises(ValueError, match="allowed pk, statespace"):
-        flutter_map(goland, [Axis.parse("GJ=1e6:2e6:2")], "k")
+        flutter_map(goland, [Axis.parse("torsional_stiffness=1e6:2e6:2")], "k")

@@ -70,9 +70,9 @@ def test_json_2d_pk_on_a_section_wing(config_dir, capsys):
 
 
 def test_csv_to_stdout_by_default(goland, capsys):
-    rc, out, err = run(["flutter", goland, "--grid", "GJ=0.9e6:1.1e6:3"], capsys)
+    rc, out, err = run(["flutter", goland, "--grid", "torsional_stiffness=0.9e6:1.1e6:3"], capsys)
     rows = list(csv.reader(out.splitlines()))
-    assert rc == 0 and err == "" and len(rows) == 4 and rows[0][0] == "GJ"
+    assert rc == 0 and err == "" and len(rows) == 4 and rows[0][0] == "torsional_stiffness"
 
 
 def test_rrd_is_readable_and_its_dots_are_the_map(goland, tmp_path, capsys):
@@ -108,13 +108,23 @@ BAD = [
     (["--grid", "speed_m_s=100:200:3"], "cannot be mapped"),
     (["--grid", "sweep_deg=0:95:3"], "sweep_deg"),
     (
-        ["--grid", "GJ=1e6:2e6:2", "--grid", "EI=1e7:2e7:2", "--grid", "cg_chord=0.4:0.5:2"],
+        [
+            "--grid",
+            "torsional_stiffness=1e6:2e6:2",
+            "--grid",
+            "bending_stiffness=1e7:2e7:2",
+            "--grid",
+            "cg_chord=0.4:0.5:2",
+        ],
         "one or two",
     ),  # fmt: skip
-    (["--grid", "GJ=1e6:2e6:2", "--method", "k"], "not k"),
-    (["--grid", "GJ=1e6:2e6:2", "--rrd", "{d}/map.png"], ".rrd"),
+    (["--grid", "torsional_stiffness=1e6:2e6:2", "--method", "k"], "not k"),
+    (["--grid", "torsional_stiffness=1e6:2e6:2", "--rrd", "{d}/map.png"], ".rrd"),
     (["--rrd", "{d}/map.rrd"], "give --grid"),
-    (["--grid", "GJ=1e6:2e6:2", "--set", "EI=-1"], "EI"),
+    (
+        ["--grid", "torsional_stiffness=1e6:2e6:2", "--set", "bending_stiffness=-1"],
+        "bending_stiffness",
+    ),
 ]
 
 

@@ -22,7 +22,8 @@ SECTION = {
 }  # fmt: skip
 DIMENSIONAL = {
     "semispan_m": 6.096, "chord_m": 1.8288, "elastic_axis_chord": 0.33, "cg_chord": 0.43,
-    "mass_per_length": 35.71, "inertia_per_length": 8.64, "EI": 9.77e6, "GJ": 0.987e6,
+    "mass_per_length": 35.71, "inertia_per_length": 8.64, "bending_stiffness": 9.77e6,
+    "torsional_stiffness": 0.987e6,
     "speed_m_s": 120.0, "sweep_deg": 0.0,
 }  # fmt: skip
 WRONG_TYPES = ["abc", [1.0], True, None, {"v": 1}]
@@ -108,7 +109,7 @@ def other_cases():
     for key in sorted(SECTION):
         rest = {k: v for k, v in SECTION.items() if k != key}
         yield "missing key", f"section without {key}", (lambda r=rest: make_wing(r)), [f"'{key}'"]
-    for key in ("semispan_m", "GJ", "speed_m_s"):
+    for key in ("semispan_m", "torsional_stiffness", "speed_m_s"):
         rest = {k: v for k, v in DIMENSIONAL.items() if k != key}
         yield (
             "missing key",
@@ -142,8 +143,8 @@ def other_cases():
     )
     yield (
         "derived V out of range",
-        "speed_m_s=9999, GJ=1",
-        lambda: make_wing({**DIMENSIONAL, "speed_m_s": 9999.0, "GJ": 1.0}),
+        "speed_m_s=9999, torsional_stiffness=1",
+        lambda: make_wing({**DIMENSIONAL, "speed_m_s": 9999.0, "torsional_stiffness": 1.0}),
         ["'speed (derived)'", "(0, 100]"],
     )
     for label, call, must in (

@@ -148,9 +148,9 @@ def test_each_bare_node_publishes_and_listens_as_documented(bare):
     [
         (["mass_ratio:=10.0"], ["aspect_ratio", "elastic_axis", "frequency_ratio",
                                 "radius_of_gyration", "speed", "static_unbalance", "sweep_deg"]),
-        (["EI:=1.0e6", "GJ:=1.0e6"], ["cg_chord", "chord_m", "elastic_axis_chord",
-                                      "inertia_per_length", "mass_per_length", "semispan_m",
-                                      "speed_m_s", "sweep_deg"]),
+        (["bending_stiffness:=1.0e6", "torsional_stiffness:=1.0e6"],
+         ["cg_chord", "chord_m", "elastic_axis_chord", "inertia_per_length", "mass_per_length",
+          "semispan_m", "speed_m_s", "sweep_deg"]),
     ],
 )  # fmt: skip
 def test_an_incomplete_wing_is_refused_in_one_line_naming_every_missing_key(given, named, tmp_path):
@@ -162,3 +162,12 @@ def test_an_incomplete_wing_is_refused_in_one_line_naming_every_missing_key(give
     line = one_line_error(p.err, "simulator: error: missing parameters ")
     for key in named:
         assert f"'{key}' (" in line, (key, line)
+
+
+def test_an_old_stiffness_name_is_refused_in_one_line_naming_the_new(tmp_path):
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"))
+    p = Proc("simulator", ["--ros-args", "-p", "EI:=1.0e6"], env, tmp_path)
+    assert p.p.wait(timeout=60) == 2
+    p.stop()
+    line = one_line_error(p.err, "simulator: error: parameter 'EI' is now 'bending_stiffness' (")
+    assert line.endswith("write bending_stiffness"), line

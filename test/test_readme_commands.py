@@ -96,8 +96,12 @@ def test_a_documented_command_runs(folder, command):
         p = subprocess.Popen(argv, cwd=tmp, env=env, stdout=f, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL)  # fmt: skip
     try:
-        wait_for(lambda: "sim time starts" in log.read_text() or p.poll() is not None, 300,
-                 lambda: f"{command}: sim time: {log.read_text()[-2000:]}")  # fmt: skip
+        flying = re.compile(r"recording /(\w+/)?wing/joint_states")  # the simulator's samples
+        wait_for(
+            lambda: flying.search(log.read_text()) or p.poll() is not None,
+            300,
+            lambda: f"{command}: the recorder on the wing: {log.read_text()[-2000:]}",
+        )
         assert p.poll() is None, log.read_text()[-3000:]
         time.sleep(15.0)  # past the flutter worker's first seconds (its scipy import)
         assert p.poll() is None, log.read_text()[-3000:]

@@ -145,7 +145,8 @@ BASE = {
     },
     "dimensional": {
         "semispan_m": 6.096, "chord_m": 1.8288, "elastic_axis_chord": 0.33, "cg_chord": 0.43,
-        "mass_per_length": 35.71, "inertia_per_length": 8.64, "EI": 9.77e6, "GJ": 0.987e6,
+        "mass_per_length": 35.71, "inertia_per_length": 8.64, "bending_stiffness": 9.77e6,
+        "torsional_stiffness": 0.987e6,
         "speed_m_s": 120.0, "sweep_deg": 0.0,
     },
 }  # fmt: skip
@@ -307,12 +308,12 @@ SEC = BASE["section"]
 
 
 @pytest.mark.parametrize(
-    "key", ["chord_m", "semispan_m", "GJ", "inertia_per_length", "air_density"]
+    "key", ["chord_m", "semispan_m", "torsional_stiffness", "inertia_per_length", "air_density"]
 )
 def test_tiny_dimensional_values_are_refused_with_value_error(key):
     values = {**DIM, key: 5e-324}
     if key == "air_density":
-        values.update(EI=1.0, GJ=1.0, chord_m=0.5)
+        values.update(bending_stiffness=1.0, torsional_stiffness=1.0, chord_m=0.5)
     if key == "inertia_per_length":
         values.update(semispan_m=0.5)  # I_alpha * l**2 underflows to 0
     with pytest.raises(ValueError, match=f"'{key}'"):
@@ -321,7 +322,10 @@ def test_tiny_dimensional_values_are_refused_with_value_error(key):
 
 @pytest.mark.parametrize(
     "key,value,derived",
-    [("elastic_axis_chord", 5e-324, "elastic_axis"), ("EI", 5e-324, "frequency_ratio")],
+    [
+        ("elastic_axis_chord", 5e-324, "elastic_axis"),
+        ("bending_stiffness", 5e-324, "frequency_ratio"),
+    ],
 )
 def test_derived_wing_stays_inside_the_section_ranges(key, value, derived):
     with pytest.raises(ValueError, match=derived):

@@ -11,7 +11,7 @@ import re
 
 import yaml
 
-from .params import SPECS, Wing, make_wing
+from .params import RENAMED, SPECS, Wing, make_wing, renamed
 
 
 class _Loader(yaml.SafeLoader):
@@ -148,6 +148,8 @@ def load_wing(path: str, overrides: dict | None = None) -> Wing:
     """The validated wing of a config file, with optional overrides (e.g. ``--set``)."""
     values, lines = wing_values(path)
     for key in values:
+        if key in RENAMED:
+            raise ConfigError(f"{path}:{lines.get(key, 1)}: {renamed(key)}")
         if key not in SPECS:
             raise ConfigError(
                 f"{path}:{lines.get(key, 1)}: unknown parameter '{key}' in '/**' "

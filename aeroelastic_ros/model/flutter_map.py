@@ -23,7 +23,7 @@ import numpy as np
 
 from .continuation import Crossing, Root, SpeedPolynomial
 from .flutter import divergence_speed
-from .params import SPECS, Wing
+from .params import RENAMED, SPECS, Wing, renamed
 from .statespace import build
 
 MAX_POINTS = 100_000
@@ -48,6 +48,8 @@ class Axis:
             lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
         except ValueError:
             raise ValueError(f"--grid {text!r}: LO and HI must be numbers, N an integer") from None
+        if name in RENAMED:
+            raise ValueError(f"--grid {text!r}: {renamed(name)}")
         if name not in SPECS:
             raise ValueError(f"--grid {text!r}: unknown parameter '{name}'")
         if name in SOLVED_FOR or SPECS[name].kind == "choice":

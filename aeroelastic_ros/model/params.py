@@ -4,7 +4,8 @@ Two forms (MODEL.md "Frame, units, signs"):
 
 * **section** (dimensionless): μ, ω̄, r_α, x_α, a, V, Λ, AR, δ_r, ζ_h, ζ_α, station, plus the scale
   b, ω_α, ρ that only the load factor N and the SI outputs use;
-* **dimensional** cantilever: semispan, chord, elastic-axis and CG positions, m, I_α, EI, GJ, ρ,
+* **dimensional** cantilever: semispan, chord, elastic-axis and CG positions, m, I_α, EI
+  (``bending_stiffness``), GJ (``torsional_stiffness``), ρ,
   freestream speed U∞, from which the dimensionless set is derived (b = c/2, a = 2 x_ea − 1,
   x_α = 2 (x_cg − x_ea), r_α² = I_α/(m b²), μ = m/(π ρ b²), ω_h = β₁² √(EI/(m l⁴)),
   ω_α = (π/2) √(GJ/(I_α l²)), U = U∞ cos Λ, V = U/(b ω_α), ε = b/l, AR = (l/b) cos²Λ).
@@ -145,10 +146,10 @@ SPECS: dict[str, Spec] = {
              embedded=35.71),
         Spec("inertia_per_length", "float", "I_α, pitch inertia per span about the elastic axis",
              "kg·m", 0, 1e6, True, forms=_D, embedded=8.64),
-        Spec("EI", "float", "bending stiffness", "N·m²", 0, 1e13, True, forms=_D,
-             embedded=9.77e6),
-        Spec("GJ", "float", "torsional stiffness", "N·m²", 0, 1e13, True, forms=_D,
-             embedded=0.987e6),
+        Spec("bending_stiffness", "float", "EI, bending stiffness", "N·m²", 0, 1e13, True,
+             forms=_D, embedded=9.77e6),
+        Spec("torsional_stiffness", "float", "GJ, torsional stiffness", "N·m²", 0, 1e13, True,
+             forms=_D, embedded=0.987e6),
         Spec("speed_m_s", "float", "freestream speed U∞ (U = U∞ cos Λ)", "m/s", 0, 1e4, True,
              forms=_D, embedded=100.0),
         # --- both forms -------------------------------------------------------------------
@@ -207,13 +208,27 @@ def form_of(values: dict) -> str:
     return "section" if sec else "dimensional"
 
 
+RENAMED = {"EI": "bending_stiffness", "GJ": "torsional_stiffness"}
+"""Old parameter names, refused with a pointer to the new (snake_case) ones."""
+
+
+def renamed(key: str) -> str:
+    """The one-line refusal of an old name: which parameter it is now, with meaning and unit."""
+    new = RENAMED[key]
+    return (f"parameter '{key}' is now '{new}' ({SPECS[new].description}, {SPECS[new].unit}): "
+            f"write {new}")  # fmt: skip
+
+
 def _missing(names: list[str], form: str) -> ValueError:
     """One line naming every missing parameter, with its meaning and unit."""
     each = ", ".join(f"'{n}' ({SPECS[n].description}, {SPECS[n].unit})" for n in names)
     text = f"missing parameter{'s' if len(names) > 1 else ''} {each}"
     if form == "dimensional":
         text += f" (a wing of your own needs {'them' if len(names) > 1 else 'it'}; with none of "
-        text += "its structure given, e.g. no semispan_m or GJ, the embedded Goland wing is used)"
+        text += (
+            "its structure given, e.g. no semispan_m or torsional_stiffness, the embedded "
+            "Goland wing is used)"
+        )
     return ValueError(text)
 
 
@@ -298,6 +313,8 @@ def make_wing(values: dict) -> Wing:
     if form == "dimensional" and not any(k in STRUCTURE for k in values):
         values = {**EMBEDDED, **values}
     unknown = [k for k in values if k not in SPECS]
+    if unknown and unknown[0] in RENAMED:
+        raise ValueError(renamed(unknown[0]))
     if unknown:
         raise ValueError(
             f"unknown parameter '{unknown[0]}': allowed {', '.join(sorted(_FORM_KEYS[form]))}"
@@ -342,14 +359,15 @@ def make_wing(values: dict) -> Wing:
                     f"parameter '{name}' = {v[name]!r} is invalid (the derived wing degenerates): "
                     f"allowed {SPECS[name].range_text()}, and not so small that it underflows"
                 )
-        if v["GJ"] / (I_a * l * l) <= 0:
-            raise ValueError(f"parameter 'GJ' = {v['GJ']!r} is invalid (ω_α underflows to 0)")
+        if v["torsional_stiffness"] / (I_a * l * l) <= 0:
+            raise ValueError(f"parameter 'torsional_stiffness' = {v['torsional_stiffness']!r} is "
+                             "invalid (ω_α underflows to 0)")  # fmt: skip
         a = 2.0 * v["elastic_axis_chord"] - 1.0
         x_a = 2.0 * (v["cg_chord"] - v["elastic_axis_chord"])
         r_a = math.sqrt(I_a / (m * b**2))
         mu = m / (math.pi * rho * b**2)
-        om_h = BETA1**2 * math.sqrt(v["EI"] / (m * l**4))
-        om_a = 0.5 * math.pi * math.sqrt(v["GJ"] / (I_a * l**2))
+        om_h = BETA1**2 * math.sqrt(v["bending_stiffness"] / (m * l**4))
+        om_a = 0.5 * math.pi * math.sqrt(v["torsional_stiffness"] / (I_a * l**2))
         om_bar = om_h / om_a
         V = v["speed_m_s"] * cos_l / (b * om_a)
         eps = b / l

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from ..core import bridge, injector, monitor, recording, simulation
 from ..model.config import ConfigError, param_lines, read_sections
-from ..model.params import SPECS
+from ..model.params import RENAMED, SPECS, renamed
 
 ROS_KEYS = frozenset({"use_sim_time", "start_type_description_service"})  # rclpy declares them
 NODE_KEYS: dict[str, frozenset[str]] = {  # node -> the ``allowed`` of its refusal
@@ -28,6 +28,8 @@ NODE_KEYS: dict[str, frozenset[str]] = {  # node -> the ``allowed`` of its refus
 
 def refusal(key: str, where: str, node: str, allowed) -> str:
     """The nodes' one line for an unknown key (``where``: ' (FILE:LINE)' or '')."""
+    if key in RENAMED:
+        return f"{renamed(key)}{where}"
     return f"unknown parameter '{key}'{where} for {node}: allowed {', '.join(sorted(allowed))}"
 
 

@@ -108,13 +108,15 @@ def init(prog: str, args=None, **kwargs) -> bool:
 def unknown_keys(node, allowed, argv=None) -> str | None:
     """The one-line refusal of the first start-up parameter that ``node`` does not know (the
     wing's keys, which reach every node from a shared ``/**`` section, aside), or None."""
-    from ..model.params import SPECS
+    from ..model.params import RENAMED, SPECS, renamed
     from .ros_params import unknown_overrides
 
     unknown = [k for k in unknown_overrides(node) if k not in SPECS and k not in allowed]
     if not unknown:
         return None
     key = unknown[0]
+    if key in RENAMED:
+        return f"{renamed(key)}{file_line(key, argv, node.get_fully_qualified_name())}"
     return (
         f"unknown parameter '{key}'{file_line(key, argv, node.get_fully_qualified_name())} "
         f"for {node.get_name()}: "
