@@ -12,8 +12,8 @@
     cg_chord: 0.43
     mass_per_length: 35.71
     inertia_per_length: 8.64
-    EI: 9.77e+6
-    GJ: 0.987e+6
+    bending_stiffness: 9.77e+6
+    torsional_stiffness: 0.987e+6
     air_density: 1.225
     speed_m_s: 100.0
     sweep_deg: 0.0
@@ -44,11 +44,11 @@
     schedule_tau_w: [1.0]
     period_s: 0.0                 # 0: no periodic events
     periodic_kind: "blast"
-    periodic_amplitude: 0.02      # main job (default 1.0)
+    periodic_amplitude: 0.02
     periodic_tau_p: 15.0
     periodic_tau_w: 1.0
     demand_kind: "blast"
-    demand_amplitude: 0.02        # main job (default 1.0)
+    demand_amplitude: 0.02
     demand_tau_p: 15.0
     demand_tau_w: 1.0
     demand_lead_s: 0.25           # on-demand events start this far ahead of the sim clock it heard

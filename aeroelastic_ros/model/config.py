@@ -13,7 +13,7 @@ import stat
 
 import yaml
 
-from .params import SPECS, Wing, make_wing
+from .params import RENAMED, SPECS, Wing, make_wing, renamed
 
 MAX_FILE_BYTES = 128 * 1024  # a params file at most (config/default.yaml: 2.5 KB)
 MAX_DEPTH = 32  # mappings and sequences nested at most (a params file needs 4-5)
@@ -234,6 +234,8 @@ def load_wing(path: str, overrides: dict | None = None) -> Wing:
     """The validated wing of a config file, with optional overrides (e.g. ``--set``)."""
     values, lines = wing_values(path)
     for key in values:
+        if key in RENAMED:
+            raise ConfigError(f"{path}:{lines.get(key, 1)}: {renamed(key)}")
         if key not in SPECS:
             raise ConfigError(
                 f"{path}:{lines.get(key, 1)}: unknown parameter '{key}' in '/**' "

@@ -3,8 +3,11 @@
 Topics are discovered from the ROS graph every half second (a restarted simulator's are picked
 up). Every subscription is polled: a timer takes everything queued every ``DRAIN_PERIOD_S`` and
 writes it, so 4 kHz of telemetry costs no executor pass per message. ``log_time`` is the
-recorder's clock at the take (sim time under ``use_sim_time``, as ``ros2 bag record
---use-sim-time``), else the receive time DDS reports; ``publish_time`` is the send time. The
+receive time DDS reports; under ``use_sim_time`` it is the recorder's sim time at the take counted
+from the wall time E at which the recorder started (``log_time = E + sim time``, E in its first
+log line), so a sim-time bag's ``starting_time`` is a date, not 1970, and log times are spaced
+in sim time exactly (``ros2 bag record --use-sim-time`` logs bare sim time); the header stamps
+and the recorded ``/clock`` carry the sim time itself. ``publish_time`` is the send time. The
 telemetry topics are counted against their stamps (``/diagnostics``: received, lost). The open
 chunk is closed twice a second, so a killed recorder leaves a file readable up to its last
 complete chunk; SIGINT / SIGTERM finish the bag.
@@ -23,13 +26,16 @@ from ..bag import definitions
 from ..bag.qos import subscription_qos
 from ..bag.writer import BagWriter
 from ..contracts import parse_config
+from ..core.loss import worse
 from ..core.recording import (
     DISCOVERY_PERIOD_S,
     DRAIN_PERIOD_S,
     FLUSH_PERIOD_S,
+    MAX_SUFFIX,
     NODE_SPECS,
     SUBSCRIPTION_DEPTH,
     resolve_output,
+    unique_outputs,
 )
 from ..core.telemetry import StampCounter, read_stamps, read_string
 from . import qos, runner
@@ -59,14 +65,24 @@ class Recorder(AeroNode):
             self._regex = re.compile(regex) if regex else None
         except re.error as exc:
             raise ConfigError(f"topic_regex {regex!r} is not a regular expression: {exc}") from None
-        path = resolve_output(p["output"])
+        wanted = path = resolve_output(p["output"], ns)
         try:
             os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-            self.writer = BagWriter(path, chunk_size=p["chunk_size"], compression=p["compression"])
-        except FileExistsError:
-            raise ConfigError(f"output {path} already exists; not overwriting it") from None
+            for path in unique_outputs(wanted):  # a name taken is never a reason to stop
+                try:
+                    self.writer = BagWriter(path, chunk_size=p["chunk_size"],
+                                            compression=p["compression"])  # fmt: skip
+                    break
+                except FileExistsError:
+                    continue
+            else:
+                raise ConfigError(f"output {wanted} and its {MAX_SUFFIX - 1} suffixed names "
+                                  "are all taken")  # fmt: skip
         except OSError as exc:
             raise ConfigError(f"cannot write the bag {path}: {exc.strerror or exc}") from None
+        if path != wanted:
+            self.get_logger().warning(f"{wanted} already exists (not overwritten): recording "
+                                      f"to {path}")  # fmt: skip
         self._subs: dict[str, tuple] = {}  # topic -> (subscription, channel id)
         self._skipped: set[str] = set()
         self._error_logged = False
@@ -76,8 +92,11 @@ class Recorder(AeroNode):
         self.finished = False
         self._config_topic = self.resolve_topic_name(qos.CONFIG)
         self.counters = {self.resolve_topic_name(t): StampCounter() for t in qos.TELEMETRY_TOPICS}
+        self.watch_loss(self.counters)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
-        self.get_logger().info(f"recording to {path}")
+        self.sim_epoch_ns = time.time_ns() if self._sim_time else 0
+        since = f"; log_time = sim time + {self.sim_epoch_ns} ns" if self._sim_time else ""
+        self.get_logger().info(f"recording to {path}{since}")
 
     def start(self) -> None:
         """Begin discovery, draining, chunk flushing and diagnostics."""
@@ -121,7 +140,7 @@ class Recorder(AeroNode):
         can arrive in the other order, one of them a drain later, so the newest
         ``REORDER_NS`` of sends wait for the next drain (``final``: none wait). ``log_time`` is
         the receive time, made non-decreasing in that order."""
-        now = self.get_clock().now().nanoseconds if self._sim_time else None
+        now = self.sim_epoch_ns + self.get_clock().now().nanoseconds if self._sim_time else None
         got = self._held
         for topic, (sub, channel) in list(self._subs.items()):
             taken = self.take(sub, info=True)
@@ -177,12 +196,15 @@ class Recorder(AeroNode):
             level, message = "warn", "no topic to record yet"
         else:
             level, message = "ok", f"recording {len(self._subs)} topics"
+        loss_level, lost, loss = self.loss_status()
+        if lost:  # loss is loud: the bag's own status says it too
+            level, message = worse(level, loss_level), f"{message}; {lost}"
         values = {"messages_written": w.messages, "payload_bytes": w.payload_bytes,
                   "bytes": w.file_bytes, "file": os.path.abspath(w.path),
                   "topics": " ".join(sorted(self._subs))}  # fmt: skip
         for topic, c in self.counters.items():
             values.update(c.as_dict(f"{topic.rsplit('/', 1)[-1]}_"))
-        self.publish_status(self.status("bag", level, message, values))
+        self.publish_status(self.status("bag", level, message, values), loss)
 
     def close(self) -> bool:
         """Write what is still queued and finish the bag (summary section). True if complete."""
