@@ -37,10 +37,18 @@ from .bag.bulk import BulkWriter
 from .contracts import feedback
 from .core.injector import SPECS as INJECTOR_SPECS
 from .core.injector import Dispatcher, Plan, check_params, clock_seconds
-from .core.simulation import NODE_SPECS, TELEMETRY_OUTPUTS, Limits, SimulationCore
+from .core.simulation import (
+    NODE_SPECS,
+    TELEMETRY_OUTPUTS,
+    TURBULENCE_KEYS,
+    Limits,
+    SimulationCore,
+    turbulence_of,
+)
 from .core.telemetry import ENCAPSULATION, cdr_string
 from .model.config import ConfigError, load_wing, param_lines, read_sections
 from .model.params import Wing
+from .model.turbulence import Turbulence
 
 __all__ = ["FlightSetup", "FlightResult", "fly", "load_setup"]
 
@@ -54,9 +62,10 @@ TYPES = {
     topics.CONFIG: "std_msgs/msg/String",
     topics.EVENTS: "std_msgs/msg/String",
     topics.FEEDBACK: "std_msgs/msg/String",
+    topics.GUST: "geometry_msgs/msg/Vector3Stamped",  # with turbulence only
 }
 _SIM_KEYS = ("dt", "t0", "clock_period_s", "publish_clock", "amplitude_limit_xi",
-             "amplitude_limit_alpha", "max_event_lead_s")  # fmt: skip
+             "amplitude_limit_alpha", "max_event_lead_s", *TURBULENCE_KEYS)  # fmt: skip
 _CLOCK = np.dtype([("enc", "V4"), ("sec", "<i4"), ("nsec", "<u4")])
 
 
@@ -77,6 +86,7 @@ class FlightSetup:
     limits: Limits
     max_lead_s: float
     plan: Plan
+    turbulence: Turbulence = Turbulence()
 
 
 @dataclass
@@ -90,14 +100,18 @@ class FlightResult:
     stopped: str | None
 
 
-def _section(path: str, node: str) -> tuple[dict, dict]:
-    """The parameters of ``node`` in a params file (its section and ``/**``), with lines."""
+def _section(path: str, node: str, any_ns: bool = False) -> tuple[dict, dict]:
+    """The parameters of ``node`` in a params file (its section and ``/**``; with ``any_ns``
+    also ``/**/node``, as config/default.yaml writes it), with lines."""
     from .nodes.keys import check_node_sections  # ROS-free: the nodes' own refusals
 
     check_node_sections(path)
     sections, _ = read_sections(path)
-    lines = {**param_lines(path).get("/**", {}), **param_lines(path).get("/" + node, {})}
-    values = {**sections.get("/**", {}), **sections.get(node, {}), **sections.get("/" + node, {})}
+    wild = "/**/" + node if any_ns else None  # (None: a key no section has)
+    by_line = param_lines(path)
+    lines = {**by_line.get("/**", {}), **by_line.get(wild, {}), **by_line.get("/" + node, {})}
+    values = {**sections.get("/**", {}), **sections.get(wild, {}), **sections.get(node, {}),
+              **sections.get("/" + node, {})}  # fmt: skip
     return values, lines
 
 
@@ -110,7 +124,7 @@ def load_setup(config: str, schedule: str) -> FlightSetup:
     """The flight of ``config`` (wing, ``simulator``) and ``schedule`` (``pulse_injector``);
     ConfigError naming the file, line and key of the first bad value."""
     wing = load_wing(config)
-    values, lines = _section(config, "simulator")
+    values, lines = _section(config, "simulator", any_ns=True)
     sim = {}
     for name in _SIM_KEYS:
         spec, v = NODE_SPECS[name], values.get(name, NODE_SPECS[name].default)
@@ -138,7 +152,7 @@ def load_setup(config: str, schedule: str) -> FlightSetup:
     return FlightSetup(
         wing, round(sim["dt"] * 1e9), round(sim["t0"] * 1e9), round(sim["clock_period_s"] * 1e9),
         sim["publish_clock"], Limits(sim["amplitude_limit_xi"], sim["amplitude_limit_alpha"]),
-        sim["max_event_lead_s"], plan,
+        sim["max_event_lead_s"], plan, turbulence_of(sim),
     )  # fmt: skip
 
 
@@ -150,12 +164,15 @@ class _Flight:
         from .nodes.qos import TOPIC_QOS  # the live publishers' profiles (rclpy's types, no DDS)
 
         s = self.setup = setup
-        self.core = SimulationCore(s.wing, s.dt_ns, s.t0_ns, s.limits, s.max_lead_s)
+        self.core = SimulationCore(s.wing, s.dt_ns, s.t0_ns, s.limits, s.max_lead_s,
+                                   s.turbulence)  # fmt: skip
         self.disp = Dispatcher(s.plan, prefix)
         self.out = BulkWriter(bag, compression)
         types = {**TYPES, **(monitor.TYPES if monitor else {})}
         if not s.publish_clock:
             types.pop(topics.CLOCK)
+        if not self.core.gust_on:
+            types.pop(topics.GUST)
         self.ch = {
             t: self.out.add_channel(t if t.startswith("/") else "/" + t, type_name,
                                     [as_discovered(TOPIC_QOS[t])])
@@ -173,11 +190,15 @@ class _Flight:
         if self.monitor:
             self.monitor.on_string(topic, ns, text)
 
-    def samples(self, stamps: np.ndarray, y: np.ndarray, first_k: int) -> None:
-        """Write a block of samples (k = first_k ...) and the /clock among them."""
+    def samples(self, stamps: np.ndarray, y: np.ndarray, first_k: int, w_g=None) -> None:
+        """Write a block of samples (k = first_k ...), their gust velocities ``w_g`` (with
+        turbulence) and the /clock among them."""
         cdr, v = self.core.cdr, y[:, list(TELEMETRY_OUTPUTS)]
         rows = self.out.add_rows([self.ch[t] for t in topics.TELEMETRY], stamps, cdr.dtypes,
                                  lambda views: cdr.rows(stamps, v, out=views))  # fmt: skip
+        if w_g is not None:
+            self.out.add_rows([self.ch[topics.GUST]], stamps, [cdr.dtypes[2]],
+                              lambda views: cdr.gust_rows(stamps, w_g, out=views[0]))  # fmt: skip
         if self.monitor:
             self.monitor.on_phase(stamps, np.ascontiguousarray(rows[1]))
         if self.clock_every:
@@ -216,7 +237,8 @@ class _Flight:
         result = FlutterPoints(lambda *_: None, lambda e: print(e, file=sys.stderr)).solve(s.wing)
         t0 = core.stamp_ns()
         self._string(topics.CONFIG, t0, core.config(result))
-        self.samples(np.array([t0]), core.outputs()[None], 0)
+        gust = core.gust_on
+        self.samples(np.array([t0]), core.outputs()[None], 0, [core.w_g] if gust else None)
         if self.clock_every:
             self.dispatch(t0)
         while core.k < end_k and not core.stopped:
@@ -224,12 +246,13 @@ class _Flight:
             limit = min(end_k, k + BLOCK)
             kc = self.next_dispatch(k, limit)
             stamps, y = core.advance_many((kc or limit) - k)
+            w = core.w_block if gust else None
             if stamps.size == 0:  # an event starts at the next sample (or it stops there)
                 one = core.advance()
                 if one is None:
                     break
-                stamps, y = np.array([one[0]]), one[1][None]
-            self.samples(stamps, y, k + 1)
+                stamps, y, w = np.array([one[0]]), one[1][None], [core.w_g] if gust else None
+            self.samples(stamps, y, k + 1, w)
             if core.k == kc:
                 self.dispatch(int(stamps[-1]))
             progress(core.k)

@@ -21,3 +21,7 @@ TELEMETRY = (JOINT_STATES, PHASE, LOAD_FACTOR, AERO_LOAD)
 """The four 1 kHz topics of every sample, in the order the simulator publishes them."""
 RECORDED = (*TELEMETRY, CONFIG, EVENTS, FEEDBACK, ESTIMATE, PREDICTION, DIAGNOSTICS)
 """What the recorder records by default: every topic but /clock."""
+GUST = "wing/gust"
+"""The vertical gust velocity w_g (m/s, up) at the reference strip, every sample while the
+simulator's turbulence is not 'none' (geometry_msgs/Vector3Stamped, z)."""
+RECORDED = (*RECORDED, GUST)

@@ -5,6 +5,11 @@ sample and returns it, so the live node (which paces it against the wall clock a
 the offline flight (which writes a bag) produce the same samples from the same events. The
 amplitude limit stops the integration at the first sample with |ξ| or |α| at or beyond its limit;
 that sample is not returned (no published sample exceeds a limit), nor is a non-finite one.
+
+Continuous turbulence (:mod:`..model.turbulence`, docs/turbulence.md) is the simulator's own
+input: sample k of a seeded :class:`~..model.turbulence.GustGenerator` is w_g(t_k), and the step
+from t_k to t_{k+1} takes the gust input w_G = w_g/U linear between the two (first-order hold,
+:meth:`~..model.stepping.Stepper.gust_forcing`) into the Küssner states.
 """
 
 from __future__ import annotations
@@ -19,9 +24,11 @@ from ..model.params import Spec, Wing
 from ..model.scheduler import Admission, EventScheduler
 from ..model.statespace import OUTPUTS, build
 from ..model.stepping import Stepper
+from ..model.turbulence import KINDS, SCALE_LENGTH_M, SEVERITIES, Turbulence
 from .telemetry import TelemetryCDR
 
-__all__ = ["Limits", "NODE_DYNAMIC", "NODE_SPECS", "SimulationCore", "TELEMETRY_OUTPUTS"]
+__all__ = ["Limits", "NODE_DYNAMIC", "NODE_SPECS", "SimulationCore", "TELEMETRY_OUTPUTS",
+           "TURBULENCE_KEYS", "turbulence_of"]  # fmt: skip
 
 NODE_SPECS: dict[str, Spec] = {
     s.name: s
@@ -50,11 +57,37 @@ NODE_SPECS: dict[str, Spec] = {
              "subscribe to /clock (0: start at once)", "-", 0, 1000, default=0),
         Spec("wait_for_clock_timeout_s", "float", "longest wall-time hold (either wait); then "
              "sim time starts anyway, with a warning", "s", 0, 3600, default=10.0),
+        Spec("turbulence", "choice", "continuous vertical turbulence entering through the Küssner "
+             "states: 'none', 'dryden' or 'von_karman' (Campbell's filter)", choices=KINDS,
+             default="none"),
+        Spec("turbulence_preset", "choice", "MIL-F-8785C intensity at 3750 ft when sigma_w_m_s "
+             "is 0: light 2.26, moderate 3.23, severe 7.01 m/s", choices=SEVERITIES,
+             default="moderate"),
+        Spec("sigma_w_m_s", "float", "turbulence intensity σ_w (0: the preset's)", "m/s", 0, 100,
+             default=0.0),
+        Spec("scale_length_m", "float", "turbulence scale length L_w, MIL-F-8785C form (0: the "
+             "specification's, 533.4 m Dryden, 762 m von Kármán)", "m", 0, 1e5, default=0.0),
+        Spec("turbulence_seed", "int", "seed of the turbulence (the same seed, the same gusts)",
+             "-", 0, 2**31 - 1, default=0),
     ]
 }  # fmt: skip
 """The simulator node's own parameters (the wing's are :data:`~.model.params.SPECS`)."""
+TURBULENCE_KEYS = ("turbulence", "turbulence_preset", "sigma_w_m_s", "scale_length_m",
+                   "turbulence_seed")  # fmt: skip
 NODE_DYNAMIC = ("rate_factor", "clock_period_s", "amplitude_limit_xi", "amplitude_limit_alpha",
-                "max_event_lead_s", "max_events_per_s")  # fmt: skip
+                "max_event_lead_s", "max_events_per_s", *TURBULENCE_KEYS)  # fmt: skip
+
+
+def turbulence_of(values: dict) -> Turbulence:
+    """The :class:`Turbulence` of the simulator's parameters (defaults for those not given)."""
+    p = {k: values.get(k, NODE_SPECS[k].default) for k in TURBULENCE_KEYS}
+    kind = p["turbulence"]
+    if kind == "none":
+        return Turbulence(seed=int(p["turbulence_seed"]))
+    sigma = float(p["sigma_w_m_s"]) or Turbulence.preset(p["turbulence_preset"], kind).sigma_w_m_s
+    L = float(p["scale_length_m"]) or SCALE_LENGTH_M[kind]
+    return Turbulence(kind, sigma, L, int(p["turbulence_seed"]))
+
 
 _I = {name: OUTPUTS.index(name) for name in OUTPUTS}
 TELEMETRY_OUTPUTS = tuple(
@@ -104,7 +137,7 @@ class SimulationCore:
     """
 
     def __init__(self, wing: Wing, dt_ns: int, t0_ns: int = 0, limits: Limits | None = None,
-                 max_lead_s: float = 3600.0):  # fmt: skip
+                 max_lead_s: float = 3600.0, turbulence: Turbulence | None = None):  # fmt: skip
         self.wing = wing
         self.dt_ns, self.t0_ns = int(dt_ns), int(t0_ns)
         self.limits = limits or Limits()
@@ -117,6 +150,10 @@ class SimulationCore:
         self.counts = Counts()
         self.recomputed: list[tuple[str, float, float]] = []  # (id, t_start, τ_start) to report
         self.cdr = TelemetryCDR()
+        self.turbulence, self.gust, self.w_g = Turbulence(), None, 0.0
+        self.w_block = np.zeros(0)  # w_g at the samples advance_many returned last
+        if turbulence is not None:
+            self.set_turbulence(turbulence)
 
     # ---- time ---------------------------------------------------------------------------
     def h(self, wing: Wing) -> float:
@@ -139,9 +176,34 @@ class SimulationCore:
         t_a, tau_a = self._anchor
         return tau_a + (t - t_a) * self.tau_per_s
 
+    # ---- turbulence ---------------------------------------------------------------------
+    def set_turbulence(self, turb: Turbulence) -> None:
+        """Turbulence from the current sample on: a change of intensity keeps the field (the
+        generator's state); a change of kind, scale length or seed starts a new field at this
+        sample (in its stationary state); 'none' is still air."""
+        old, self.turbulence = self.turbulence, turb
+        if turb.kind == "none":
+            self.gust, self.w_g = None, 0.0
+            return
+        same = (old.kind, old.scale_length_m, old.seed) == (turb.kind, turb.scale_length_m,
+                                                            turb.seed)  # fmt: skip
+        if self.gust is not None and same:
+            self.gust.set_sigma(turb.sigma_w_m_s)
+            return
+        self.gust = turb.generator(self.dt_ns / 1e9, self.wing.U_inf, start=self.k)
+        self.w_g = self.gust.next()  # w_g at the current sample
+
+    @property
+    def gust_on(self) -> bool:
+        """Whether the samples carry a gust velocity (turbulence not 'none')."""
+        return self.gust is not None
+
     # ---- samples ------------------------------------------------------------------------
     def outputs(self) -> np.ndarray:
-        return self.stepper.outputs()
+        if self.gust is None:
+            return self.stepper.outputs()
+        st = self.stepper
+        return st.model.outputs(st.x, st.input() + np.array([0.0, self.w_g / self.wing.U]))
 
     def advance(self) -> tuple[int, np.ndarray] | None:
         """Integrate sample k + 1; its (stamp ns, outputs), or None once stopped (the reason is
@@ -153,10 +215,15 @@ class SimulationCore:
         sch, g = self.scheduler, self.generation
         if len(sch):
             self._applied(sch.apply_due(t_next, True, self.tau_of, g))
-        x = self.stepper.advance()
+        if self.gust is None:
+            x = self.stepper.advance()
+        else:  # w_G = w_g/U linear over the step, from w_g(t_k) to w_g(t_{k+1})
+            w1, U = self.gust.next(), self.wing.U
+            x = self.stepper.advance(extra=self.stepper.gust_forcing(self.w_g / U, w1 / U))
+            self.w_g = w1
         if len(sch):
             self._applied(sch.apply_due(t_next, False, self.tau_of, g))
-        y = self.stepper.outputs()
+        y = self.outputs()
         if not math.isfinite(float(y @ y + x @ x)):  # NaN, inf (or beyond 1e154)
             self.stopped = f"non-finite state at t = {t_next:.6f} s (sample not published)"
             return None
@@ -181,6 +248,7 @@ class SimulationCore:
         the live simulator would.
         """
         k = self.k
+        self.w_block = np.zeros(0)
         if self.stopped or n <= 0:
             return np.zeros(0, dtype=np.int64), np.zeros((0, len(OUTPUTS)))
         stamps = self.t0_ns + np.arange(k + 1, k + n + 1, dtype=np.int64) * self.dt_ns
@@ -191,7 +259,17 @@ class SimulationCore:
         if n == 0:
             return stamps, np.zeros((0, len(OUTPUTS)))
         saved = self.stepper.save()
-        X, Y = self.stepper.run(n)
+        if self.gust is None:
+            X, Y = self.stepper.run(n)
+        else:  # advance()'s gust forcing, step by step (element by element: the same numbers)
+            g_saved, w_saved, U = self.gust.save(), self.w_g, self.wing.U
+            W = np.empty(n + 1)
+            W[0], W[1:] = self.w_g, self.gust.samples(n)
+            u = W / U
+            ux = np.zeros((n, 2))
+            ux[:, 1] = u[1:]
+            X, Y = self.stepper.run(n, self.stepper.gust_forcing(u[:-1], u[1:]), ux)
+            self.w_g, self.w_block = float(W[-1]), W[1:]
         big = 1e150  # below this, y·y + x·x is finite for every sample (advance()'s test)
         ok = (np.abs(X) < big).all() and (np.abs(Y) < big).all()
         ok = ok and bool((np.abs(Y[:, _I["xi"]]) < self.limits.xi).all())
@@ -201,7 +279,19 @@ class SimulationCore:
             return stamps, Y
         self.stepper.restore(saved)
         Y = np.zeros((0, len(OUTPUTS)))
-        done = [s for s in (self.advance() for _ in range(n)) if s is not None]  # stops: None
+        if self.gust is not None:
+            self.gust.restore(g_saved)
+            self.w_g, ws = w_saved, []
+            done = []
+            for _ in range(n):
+                s = self.advance()
+                if s is None:  # stops: None
+                    break
+                done.append(s)
+                ws.append(self.w_g)
+            self.w_block = np.array(ws)
+        else:
+            done = [s for s in (self.advance() for _ in range(n)) if s is not None]  # stops: None
         return stamps[: len(done)], np.array([y for _, y in done]) if done else Y
 
     def _applied(self, recomputed) -> None:
@@ -220,6 +310,11 @@ class SimulationCore:
         v = y.tolist()
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
         return self.cdr.pack(sec, nsec, *(v[i] for i in TELEMETRY_OUTPUTS))
+
+    def gust_message(self, stamp_ns: int) -> bytes:
+        """``wing/gust`` of the current sample: w_g (m/s, up) as CDR bytes."""
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        return self.cdr.pack_gust(sec, nsec, self.w_g)
 
     # ---- events, changes, reset ---------------------------------------------------------
     def submit(self, ev) -> Admission:
@@ -248,6 +343,8 @@ class SimulationCore:
         self.stepper.set_model(model, self.h(wing), disc)
         self._anchor = (self.t(), self.stepper.tau)
         self.wing = wing
+        if self.gust is not None:  # the same frozen field, flown at the new speed
+            self.gust.set_speed(wing.U_inf)
         self.generation += 1
 
     def reset(self) -> tuple[list[str], str | None]:

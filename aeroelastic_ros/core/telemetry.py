@@ -77,6 +77,21 @@ class TelemetryCDR:
             self._wrench.pack(H, sec, nsec, self._wing_const, 0.0, 0.0, lift, 0.0, -moment, 0.0),
         )  # fmt: skip
 
+    def pack_gust(self, sec, nsec, w_g) -> bytes:
+        """``geometry_msgs/Vector3Stamped`` of ``wing/gust``: z = w_g (m/s, upward), frame
+        wing_ea (the reference strip)."""
+        return self._vector.pack(ENCAPSULATION, sec, nsec, self._wing_const, 0.0, 0.0, w_g)
+
+    def gust_rows(self, stamps_ns: np.ndarray, w_g: np.ndarray, out=None) -> np.ndarray:
+        """:meth:`pack_gust` of many samples (the dtype of ``wing/load_factor``)."""
+        sec, nsec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
+        if out is None:
+            out = np.zeros(len(sec), dtype=self.dtypes[2])
+        out["enc"], out["sec"], out["nsec"] = ENCAPSULATION, sec, nsec
+        out["const"] = self._wing_const
+        out["v"][:, 2] = w_g
+        return out
+
     def rows(self, stamps_ns: np.ndarray, v: np.ndarray, out=None) -> tuple[np.ndarray, ...]:
         """The same four messages for many samples at once: structured arrays (of
         :attr:`dtypes`) whose row i is byte for byte :meth:`pack` of sample i. ``v`` holds

@@ -147,17 +147,23 @@ class Stepper:
         self._tau_next = tau[i + 1]
         return F[i]
 
-    def advance(self, h: float | None = None) -> np.ndarray:
-        """Advance by h (default the nominal step) under the current loads; returns x."""
+    def advance(self, h: float | None = None, extra: np.ndarray | None = None) -> np.ndarray:
+        """Advance by h (default the nominal step) under the current loads; returns x.
+
+        ``extra``: a further zero-state forcing over this nominal step (e.g. a continuous
+        turbulence input held first-order, :meth:`gust_forcing`), added to the loads'."""
+        if extra is not None and h is not None:
+            raise ValueError("Stepper.advance: an extra forcing is for the nominal step only")
         if h is None and self.loads:
-            self._step(self.h, None, self._next_forcing())
+            f = self._next_forcing()
+            self._step(self.h, None, f if extra is None else f + extra)
             self.tau = self._tau_next
             return self.x
         self._block = None
         h = self.h if h is None else h
         ta, tb = self.tau, self.tau + h
         if not self.loads:
-            self._step(h, None)
+            self._step(h, None, extra)
         else:
             cuts = self.loads.breakpoints_in(ta, tb)
             for t0, t1 in zip([ta, *cuts], [*cuts, tb], strict=True):
@@ -167,9 +173,18 @@ class Stepper:
         self.tau = tb
         return self.x
 
-    def run(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def gust_forcing(self, u0, u1) -> np.ndarray:
+        """The zero-state response over one nominal step to a gust input w_G going linearly
+        from u0 to u1 (scalars, or (N,) for N steps: rows): G0 u0 + G1 (u1 − u0)/h on the gust
+        column, element by element (so one step and N at once round alike)."""
+        g0, g1 = self.disc.G0[:, 1], self.disc.G1[:, 1]
+        return np.multiply.outer(u0, g0) + np.multiply.outer((u1 - u0) / self.h, g1)
+
+    def run(self, n: int, extra=None, u_extra=None) -> tuple[np.ndarray, np.ndarray]:
         """``n`` nominal steps at once: the states after each (n, n_x) and the outputs there
-        (n, n_out), bit for bit those of ``n`` calls of :meth:`advance` and :meth:`outputs`.
+        (n, n_out), bit for bit those of ``n`` calls of :meth:`advance` and :meth:`outputs`
+        (with ``extra`` (n, n_x): ``advance(extra=extra[k])``, and ``u_extra`` (n, 2) added to
+        the input of the outputs after step k).
 
         The same floating-point operations in the same order: one matrix-vector product
         ``Φ x`` per step (plus the block's forcing row while loads act), then the outputs row
@@ -182,8 +197,9 @@ class Stepper:
         if m.wing.nonlinear:
             X, Y = np.empty((n, m.n)), np.empty((n, m.C.shape[0]))
             for k in range(n):
-                X[k] = self.advance()
-                Y[k] = self.outputs()
+                X[k] = self.advance(extra=None if extra is None else extra[k])
+                u = self.input() if u_extra is None else self.input() + u_extra[k]
+                Y[k] = self.model.outputs(self.x, u)
             return X, Y
         Phi, h, k = self.disc.Phi, self.h, 0
         B = np.empty((n + 1, m.n))  # B[0] = x now, B[k + 1] = x after step k
@@ -195,9 +211,15 @@ class Stepper:
             F, Ub, i, taus = self._block
             j = min(self.BLOCK - i, n - k) if self.loads else 1  # none left: one step, as advance()
             rows = list(B[k : k + j + 1])
-            for x, f, out in zip(rows[:-1], F[i : i + j], rows[1:], strict=True):
-                dot(x, out)
-                out += f
+            if extra is None:
+                for x, f, out in zip(rows[:-1], F[i : i + j], rows[1:], strict=True):
+                    dot(x, out)
+                    out += f
+            else:  # advance(extra=e): x = Φ x + (F[i] + e)
+                for x, f, e, out in zip(rows[:-1], F[i : i + j], extra[k : k + j], rows[1:],
+                                        strict=True):  # fmt: skip
+                    dot(x, out)
+                    out += f + e
             U[k : k + j] = Ub[i + 1 : i + j + 1]  # input() after each step
             self._block[2] = i + j
             self.tau = self._tau_next = taus[i + j]
@@ -206,12 +228,19 @@ class Stepper:
         if k < n:  # no load: advance()'s plain branch, x = Φ x, τ = τ + h, u = 0
             self._block = None
             rows, tau = list(B[k:]), self.tau
-            for x, out in zip(rows[:-1], rows[1:], strict=True):
-                dot(x, out)
+            if extra is None:
+                for x, out in zip(rows[:-1], rows[1:], strict=True):
+                    dot(x, out)
+            else:  # advance(extra=e): x = Φ x + e
+                for x, e, out in zip(rows[:-1], extra[k:], rows[1:], strict=True):
+                    dot(x, out)
+                    out += e
             for _ in range(n - k):
                 tau = tau + h
             self.x, self.tau = B[n].copy(), tau
         X = B[1:]
+        if u_extra is not None:
+            U += u_extra
         Y = np.matmul(X[:, None, :], m.C.T)[:, 0] + np.matmul(U[:, None, :], m.D.T)[:, 0] + m.y0
         return X, Y
 

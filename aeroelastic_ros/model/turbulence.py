@@ -158,8 +158,10 @@ class Turbulence:
         A, B, C = _unit_filter(self.kind, self.scale_length_m, V)
         return A, B, self.sigma_w_m_s * C, np.zeros((1, 1))
 
-    def generator(self, dt: float, V: float, stream: int = 0) -> GustGenerator:
-        return GustGenerator(self, dt, V, stream)
+    def generator(self, dt: float, V: float, stream: int = 0, start: int = 0) -> GustGenerator:
+        """A :class:`GustGenerator` of this field at step dt (s), speed V (m/s); ``start``: the
+        index of its first sample (noise counter), e.g. the sample at which it is switched on."""
+        return GustGenerator(self, dt, V, stream, start)
 
 
 def _normalised(kind: str):
@@ -233,13 +235,13 @@ class GustGenerator:
     ``set_sigma`` take effect from the next sample, keeping the filter's state.
     """
 
-    def __init__(self, turb: Turbulence, dt: float, V: float, stream: int = 0):
+    def __init__(self, turb: Turbulence, dt: float, V: float, stream: int = 0, start: int = 0):
         if turb.kind == "none":
             raise ValueError("a gust generator needs turbulence 'dryden' or 'von_karman'")
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"parameter 'dt' = {dt!r} is invalid: allowed (0, inf)")
         self.turb, self.dt, self.stream = turb, float(dt), int(stream)
-        self.k = 0
+        self.k = int(start)  # the noise counter: sample k is driven by noise k
         self._cache: dict = {}
         self._buf = None  # [unit samples, Schur state and k at their start, samples used]
         self._discretise(V)
@@ -335,6 +337,15 @@ class GustGenerator:
         w = b[0][b[3]]
         b[3] += 1
         return float(self.turb.sigma_w_m_s * w)
+
+    def save(self) -> tuple:
+        """The generator's position and filter state, for :meth:`restore`."""
+        self._settle()
+        return self._y.copy(), self.k
+
+    def restore(self, saved: tuple) -> None:
+        self._buf = None
+        self._y, self.k = saved[0].copy(), saved[1]
 
     @property
     def index(self) -> int:

@@ -18,7 +18,7 @@ from rclpy.qos import (
 
 __all__ = [
     "AERO_LOAD", "CLOCK", "CLOCK_TOPIC", "CONFIG", "DIAGNOSTICS", "DIAGNOSTICS_TOPIC", "ESTIMATE",
-    "EVENTS", "EVENTS_TOPIC", "FEEDBACK", "JOINT_STATES", "LATCHED", "LOAD_FACTOR", "PHASE",
+    "EVENTS", "EVENTS_TOPIC", "FEEDBACK", "GUST", "JOINT_STATES", "LATCHED", "LOAD_FACTOR", "PHASE",
     "PREDICTION", "SENSOR", "TELEMETRY", "TELEMETRY_IN", "TELEMETRY_TOPICS", "TOPIC_QOS",
     "profile",
 ]  # fmt: skip
@@ -28,6 +28,7 @@ from ..topics import (  # noqa: E402  the names, re-exported beside their profil
     CONFIG,
     ESTIMATE,
     FEEDBACK,
+    GUST,
     JOINT_STATES,
     LOAD_FACTOR,
     PHASE,
@@ -54,7 +55,8 @@ def profile(
 
 
 TELEMETRY = profile(1000)
-"""wing/joint_states, wing/phase, wing/load_factor, wing/aero_load: reliable, volatile, 1000."""
+"""wing/joint_states, wing/phase, wing/load_factor, wing/aero_load (and wing/gust): reliable,
+volatile, 1000."""
 TELEMETRY_IN = profile(4000)
 """Subscriber side for every-sample consumers: reliable, 4000 deep (4 s at 1 kHz: a consumer at
 normal priority beside two CPU hogs was once more than 1 s late to take its queue)."""
@@ -78,6 +80,7 @@ TOPIC_QOS: dict[str, QoSProfile] = {
     PHASE: TELEMETRY,
     LOAD_FACTOR: TELEMETRY,
     AERO_LOAD: TELEMETRY,
+    GUST: TELEMETRY,
     CONFIG: LATCHED,
     EVENTS_TOPIC: EVENTS,
     FEEDBACK: EVENTS,

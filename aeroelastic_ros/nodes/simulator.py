@@ -34,7 +34,14 @@ from std_srvs.srv import Trigger
 from ..contracts import EventError, feedback, parse_event
 from ..core.flutter_points import FlutterPoints
 from ..core.pacing import Pacer, set_realtime
-from ..core.simulation import NODE_DYNAMIC, NODE_SPECS, Limits, SimulationCore
+from ..core.simulation import (
+    NODE_DYNAMIC,
+    NODE_SPECS,
+    TURBULENCE_KEYS,
+    Limits,
+    SimulationCore,
+    turbulence_of,
+)
 from ..core.telemetry import read_string
 from ..model.params import SPECS
 from . import qos, ros_params, runner
@@ -56,6 +63,7 @@ class Simulator(AeroNode):
         self.core = SimulationCore(
             wing, round(p["dt"] * 1e9), round(p["t0"] * 1e9),
             Limits(p["amplitude_limit_xi"], p["amplitude_limit_alpha"]), p["max_event_lead_s"],
+            turbulence_of(p),
         )  # fmt: skip
         self.dt = self.core.dt_ns / 1e9
         self.lock = threading.Lock()
@@ -72,6 +80,7 @@ class Simulator(AeroNode):
             for t, name in zip((JointState, PointStamped, Vector3Stamped, WrenchStamped),
                                qos.TELEMETRY_TOPICS, strict=True)
         ]  # fmt: skip
+        self.pub_gust = self.create_publisher(Vector3Stamped, qos.GUST, tq)  # while turbulent
         self.pub_config = self.create_publisher(String, qos.CONFIG, qos.LATCHED)
         self.pub_fb = self.create_publisher(String, qos.FEEDBACK, qos.EVENTS)
         self.pub_clock = (
@@ -133,12 +142,13 @@ class Simulator(AeroNode):
     def _loop(self):
         with self.lock:
             ns0, y0 = self.core.stamp_ns(), self.core.outputs()
+            g0 = self.core.gust_message(ns0) if self.core.gust_on else None
         self.hold.wait(
             self.halt,
             lambda: self._publish_clock(self.core.t0_ns, force=True),
             self.p["wait_for_clock_timeout_s"],
         )
-        self._publish_sample(ns0, y0)  # after the hold: the consumers' bags start with it
+        self._publish_sample(ns0, y0, g0)  # after the hold: the consumers' bags start with it
         rate_now, frozen_sent = None, 0.0
         while not self.halt.is_set():
             with self.lock:
@@ -169,19 +179,22 @@ class Simulator(AeroNode):
         with self.lock:
             sample = self.core.advance()
             recomputed, self.core.recomputed = self.core.recomputed, []
+            gust = self.core.gust_message(sample[0]) if sample and self.core.gust_on else None
         for eid, t_start, tau_start in recomputed:
             self._send_feedback(eid, True, _RECOMPUTED, t_start=t_start, tau_start=tau_start)
         if sample is None:
             self.get_logger().error(f"integration stopped: {self.core.stopped}")
             self._publish_diagnostics()
             return False
-        self._publish_sample(*sample)
+        self._publish_sample(*sample, gust)
         self.pacer.sent(self.core.k, time.monotonic())
         return True
 
-    def _publish_sample(self, ns: int, y) -> None:
+    def _publish_sample(self, ns: int, y, gust: bytes | None = None) -> None:
         for pub, data in zip(self.telemetry_pubs, self.core.telemetry(ns, y), strict=True):
             pub.publish(data)
+        if gust is not None:
+            self.pub_gust.publish(gust)
         self._publish_clock(ns)
 
     def _publish_clock(self, ns: int, force: bool = False) -> None:
@@ -223,6 +236,13 @@ class Simulator(AeroNode):
             )
             if "max_events_per_s" in values:
                 self.intake.set_rate(values["max_events_per_s"])
+        if any(k in values for k in TURBULENCE_KEYS):  # from the next sample on
+            turb = turbulence_of({**self.p, **values})
+            with self.lock:
+                self.core.set_turbulence(turb)
+            self.get_logger().info(f"turbulence: {turb.kind}" + (
+                f", sigma_w = {turb.sigma_w_m_s:.4g} m/s, L_w = {turb.scale_length_m:.6g} m, "
+                f"seed {turb.seed}" if turb.kind != "none" else ""))  # fmt: skip
         return None
 
     def _on_set_parameters(self, params):
