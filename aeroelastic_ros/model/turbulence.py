@@ -151,6 +151,17 @@ class Turbulence:
         H = np.array([(C @ np.linalg.solve(si * np.eye(n) - A, B))[0, 0] for si in s]) + D[0, 0]
         return (np.abs(H) ** 2).reshape(np.shape(omega))
 
+    def filter_variance(self, V: float) -> float:
+        """The filter's output variance ∫₀^∞ |H|² dω (= σ_w² for Dryden; Campbell's filter
+        gives less than σ_w², docs/turbulence.md): C P Cᵀ, A P + P Aᵀ + π B Bᵀ = 0."""
+        if self.kind == "none":
+            return 0.0
+        from scipy.linalg import solve_continuous_lyapunov
+
+        A, B, C, _ = self.filter(V)
+        P = solve_continuous_lyapunov(A, -math.pi * B @ B.T)
+        return float((C @ P @ C.T)[0, 0])
+
     # -- filters ---------------------------------------------------------------------------
     def filter(self, V: float):
         """(A, B, C, D) in time t (s) at speed V (m/s): x' = A x + B n, w_g = C x + D n, with n
