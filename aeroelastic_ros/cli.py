@@ -7,6 +7,7 @@
                                   [--amplitude A] [--tau-p T] [--tau0 T] [--r R] [--tau-w W]
                                   --tau-end T [--h H] --csv FILE [--set K=V]
     aeroelastic-ros fly CONFIG --schedule FILE --duration S --bag DIR [--monitor]
+        [--turbulence light|moderate|severe]
                                           a flight at batch speed, straight into a bag
     aeroelastic-ros run CONFIG ...        start the nodes as processes (no ROS launch needed)
     aeroelastic-ros flight-test CONFIG    the main job: a scripted flutter test flight
@@ -213,6 +214,14 @@ def cmd_fly(args) -> int:
     if not re.fullmatch(r"[A-Za-z0-9._:-]{1,60}", args.id_prefix):
         raise ValueError(f"--id-prefix {args.id_prefix!r}: allowed 1-60 of A-Z a-z 0-9 . _ : -")
     setup = load_setup(args.config, args.schedule)
+    if args.turbulence:  # the preset's σ_w and L_w, the config's seed unless given
+        import dataclasses
+
+        from .model.turbulence import Turbulence
+
+        seed = setup.turbulence.seed if args.turbulence_seed is None else args.turbulence_seed
+        turb = Turbulence.preset(args.turbulence, args.turbulence_kind, seed)
+        setup = dataclasses.replace(setup, turbulence=turb)
     monitor = None
     if args.monitor:
         from .offline_monitor import OfflineMonitor
@@ -289,6 +298,14 @@ def parser() -> argparse.ArgumentParser:
     y.add_argument("--monitor", action="store_true", help="the flutter monitor's outputs too")
     y.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     y.add_argument("--id-prefix", default="fly-", help="event ids: PREFIX0001, PREFIX0002 ...")
+    y.add_argument(
+        "--turbulence",
+        choices=("light", "moderate", "severe"),
+        default=None,
+        help="MIL-F-8785C turbulence of this intensity (else the config's)",
+    )
+    y.add_argument("--turbulence-kind", choices=("dryden", "von_karman"), default="dryden")
+    y.add_argument("--turbulence-seed", type=int, default=None, help="default: the config's")
     y.set_defaults(func=cmd_fly)
 
     for name, (module, hlp) in DELEGATES.items():

@@ -72,7 +72,27 @@ def _parse(argv):
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
     p.add_argument("--summary-json", default=None, metavar="FILE",
                    help="also write the summary as JSON (default bags/<run>.json)")  # fmt: skip
+    p.add_argument(
+        "--turbulence",
+        choices=("light", "moderate", "severe"),
+        default=None,
+        help="fly in MIL-F-8785C turbulence of this intensity (docs/turbulence.md)",
+    )
+    p.add_argument("--turbulence-kind", choices=("dryden", "von_karman"), default="dryden")
+    p.add_argument("--turbulence-seed", type=int, default=None, help="default: the config's")
     return p.parse_args(argv)
+
+
+def _turbulence_args(args) -> list[str]:
+    """The simulator's parameters for --turbulence (the preset's σ_w and L_w win over the
+    config's own)."""
+    if args.turbulence is None:
+        return []
+    out = [f"turbulence:={args.turbulence_kind}", f"turbulence_preset:={args.turbulence}",
+           "sigma_w_m_s:=0.0", "scale_length_m:=0.0"]  # fmt: skip
+    if args.turbulence_seed is not None:
+        out.append(f"turbulence_seed:={int(args.turbulence_seed)}")
+    return out
 
 
 def _signals(stop: threading.Event) -> dict:
@@ -134,7 +154,7 @@ def main(argv=None) -> int:
     # node-qualified overrides: a node's own section in the params file beats a plain -p
     bridge = ["mode:=spawn"] if args.viewer else ["mode:=save", f"rrd_path:={os.path.abspath(rrd)}"]
     node_args = {
-        "simulator": [f"rate_factor:={float(args.rate_factor)}"],
+        "simulator": [f"rate_factor:={float(args.rate_factor)}", *_turbulence_args(args)],
         # on demand only; its start well past the injector's view of sim time, which is as old
         # as the last /clock (0.1 s of sim time apart)
         "pulse_injector": [

@@ -106,9 +106,7 @@ def test_welch_psd_and_sigma_of_short_records(kind):
 
 def test_the_check_fails_with_the_1_over_dt_variance():
     class OneOverDt(GustGenerator):  # noise N(0, 1/dt) instead of N(0, π/dt)
-        def _discretise(self, V):
-            super()._discretise(V)
-            self._g = self._g / math.sqrt(math.pi)
+        NOISE_VAR_DT = 1.0
 
     t, r = _short("dryden", lambda tt: OneOverDt(tt, DT, V))
     assert r.sigma_pooled / r.sigma_filter == pytest.approx(1 / math.sqrt(math.pi), rel=0.12)

@@ -58,7 +58,7 @@ of Fig. 7 above 2000 ft, where the scale lengths are constant."""
 SCALE_LENGTH_M = {"dryden": 1750.0 * FT, "von_karman": 2500.0 * FT}
 """MIL-F-8785C 3.7.2.1 above 2000 ft: L_w = 1750 ft (Dryden form), 2500 ft (von Kármán form)."""
 
-BLOCK = 4096  # noise samples per counter block
+BLOCK = 4096  # noise samples per counter block (fixed: it defines the seeded sequence)
 _X0_KEY = 2**62  # the counter key of the stationary initial state (no block reaches it)
 
 
@@ -241,10 +241,15 @@ def white_noise(seed: int, start: int, n: int, stream: int = 0, cache=None) -> n
 class GustGenerator:
     """Seeded samples w_g(t_k), t_k = k dt, of a :class:`Turbulence` at speed V (m/s).
 
-    ``samples(n)`` returns the next n samples (w_g at t_k before step k) and advances; any split
-    of the same total into calls gives the same numbers, bit for bit. ``set_speed`` and
-    ``set_sigma`` take effect from the next sample, keeping the filter's state.
+    ``next()`` and ``samples(n)`` return the next sample(s) (w_g at t_k, before the step from
+    t_k) and advance. Samples are formed BLOCK_SAMPLES at a time from the state at the block's
+    start (w_k = C Φ^k x₀ + Σ_j<k C Φ^{k−1−j} Γ n_j, a convolution), so any split of the same
+    total into calls gives the same numbers, bit for bit. ``set_sigma`` takes effect from the
+    next sample; ``set_speed`` too, keeping the filter's state (a new block starts there).
     """
+
+    BLOCK_SAMPLES = 256
+    NOISE_VAR_DT = math.pi  # the held noise's variance times dt: N(0, π/dt) (1 would be wrong)
 
     def __init__(self, turb: Turbulence, dt: float, V: float, stream: int = 0, start: int = 0):
         if turb.kind == "none":
@@ -252,116 +257,105 @@ class GustGenerator:
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"parameter 'dt' = {dt!r} is invalid: allowed (0, inf)")
         self.turb, self.dt, self.stream = turb, float(dt), int(stream)
-        self.k = int(start)  # the noise counter: sample k is driven by noise k
         self._cache: dict = {}
-        self._buf = None  # [unit samples, Schur state and k at their start, samples used]
         self._discretise(V)
         # the stationary state: x₀ ~ N(0, P), P = Φ P Φᵀ + (π/dt) Γ Γᵀ, from its own stream
         from scipy.linalg import cholesky, solve_discrete_lyapunov
 
-        P = solve_discrete_lyapunov(self.Phi, (math.pi / self.dt) * self.Gam @ self.Gam.T)
+        P = solve_discrete_lyapunov(self.Phi, (self.NOISE_VAR_DT / self.dt) * self.Gam @ self.Gam.T)
         R = cholesky(0.5 * (P + P.T) + 1e-300 * np.eye(P.shape[0]), lower=True)
         z0 = np.random.default_rng([turb.seed, self.stream, _X0_KEY]).standard_normal(R.shape[0])
-        self._y = self._Z.conj().T @ (R @ z0)  # kept in Schur coordinates between calls
+        self._start_block(R @ z0, int(start))
 
     def _discretise(self, V: float) -> None:
-        """Φ, Γ for the step, and their complex Schur form Φ = Z T Zᴴ, in which the recursion is
-        a cascade of first-order filters (scipy.signal.lfilter, the same operations per sample
-        however the samples are split into calls)."""
-        from scipy.linalg import expm, schur
+        """Φ = e^{A dt}, Γ = ∫₀^dt e^{As} ds B, and the block operators: C Φ^k (k < m), the
+        impulse response r_i = C Φ^i γ, Φ^k, and S = [Φ^{m−1−j} γ] for the state at the end;
+        γ = Γ √(π/dt)."""
+        from scipy.linalg import expm
 
         A, B, C = _unit_filter(self.turb.kind, self.turb.scale_length_m, V)
-        n = A.shape[0]
+        n, m = A.shape[0], self.BLOCK_SAMPLES
         M = np.zeros((n + 1, n + 1))
         M[:n, :n], M[:n, n:] = A, B
         E = expm(M * self.dt)
         self.V = float(V)
         self.Phi, self.Gam, self.C = E[:n, :n].copy(), E[:n, n:].copy(), C[0].copy()
-        T, Z = schur(self.Phi.astype(complex), output="complex")
-        self._T, self._Z = T, Z
-        self._g = (Z.conj().T @ self.Gam[:, 0]) * math.sqrt(math.pi / self.dt)
-        self._c = self.C @ Z
+        gam = self.Gam[:, 0] * math.sqrt(self.NOISE_VAR_DT / self.dt)
+        pw = np.empty((m + 1, n, n))
+        pw[0] = np.eye(n)
+        for k in range(m):
+            pw[k + 1] = self.Phi @ pw[k]
+        self._pow = pw
+        self._CP = np.ascontiguousarray(np.einsum("j,kji->ki", self.C, pw[:m]))  # row k: C Φ^k
+        self._r = self._CP @ gam  # r_i = C Φ^i γ
+        self._S = np.ascontiguousarray((pw[:m][::-1] @ gam).T)  # column j: Φ^{m−1−j} γ
+
+    def _start_block(self, x0: np.ndarray, k0: int) -> None:
+        """The block of samples k0 … k0 + m − 1 from the state x0 at k0."""
+        m = self.BLOCK_SAMPLES
+        z = white_noise(self.turb.seed, k0, m, self.stream, self._cache)
+        w = self._CP @ x0
+        w[1:] += np.convolve(z, self._r)[: m - 1]
+        self._blk = (x0, k0, w, z, self._pow[m] @ x0 + self._S @ z)  # … and the state at its end
+        self._pos = 0
+
+    def _state_now(self) -> np.ndarray:
+        """The state at :attr:`index`: Φ^p x0 + Σ_{j<p} Φ^{p−1−j} γ z_j."""
+        x0, _, _, z, x1 = self._blk
+        p, m = self._pos, self.BLOCK_SAMPLES
+        if p == m:
+            return x1
+        return self._pow[p] @ x0 + self._S[:, m - p :] @ z[:p]
 
     @property
     def x(self) -> np.ndarray:
         """The filter's state at :attr:`index` (that of the frozen field in space, see the
         module's docstring)."""
-        self._settle()
-        return (self._Z @ self._y).real
+        return self._state_now()
+
+    @property
+    def index(self) -> int:
+        """k of the sample :meth:`next` gives next (t_k = k dt)."""
+        return self._blk[1] + self._pos
 
     def set_speed(self, V: float) -> None:
         if float(V) != self.V:
-            self._settle()
-            x = self.x
+            x, k = self._state_now(), self.index
             self._discretise(V)
-            self._y = self._Z.conj().T @ x
+            self._start_block(x, k)
 
     def set_sigma(self, sigma_w_m_s: float) -> None:
         self.turb = self.turb.with_sigma(sigma_w_m_s)
 
-    BUFFER = 256  # unit samples formed ahead for :meth:`next`
-
-    def _raw(self, n: int) -> np.ndarray:
-        """The next n samples of the unit (σ_w = 1) process, advancing the filter."""
-        from scipy.signal import lfilter
-
-        z = white_noise(self.turb.seed, self.k, n, self.stream, self._cache)
-        T, m, y0 = self._T, self._T.shape[0], self._y
-        Y = np.empty((m, n), complex)  # Y[i, k]: state i at t_k
-        y1 = np.empty(m, complex)  # the states at t_n
-        for i in range(m - 1, -1, -1):  # back substitution: y_i ← T_ii y_i + Σ_j>i T_ij y_j + g_i z
-            u = self._g[i] * z
-            for j in range(i + 1, m):
-                u = u + T[i, j] * Y[j]
-            # y[k] = T_ii y[k-1] + u[k-1] with y[0] = y0; the final filter state is y[n]
-            Y[i], zf = lfilter([0.0, 1.0], [1.0, -T[i, i]], u, zi=[y0[i]])
-            y1[i] = zf[0]
-        out = np.zeros(n)
-        for i in range(m):  # elementwise, in a fixed order (a matmul's rounding depends on n)
-            out += (self._c[i] * Y[i]).real
-        self._y = y1
-        self.k += n
-        return out
-
-    def _settle(self) -> None:
-        """Bring the filter to the sample :meth:`next` would give next (drop the buffer)."""
-        if self._buf is not None:
-            y0, k0, pos = self._buf[1], self._buf[2], self._buf[3]
-            self._y, self.k = y0, k0
-            self._raw(pos)
-            self._buf = None
+    def next(self) -> float:
+        """The next sample of w_g (m/s), the same as ``samples(1)``."""
+        if self._pos == self.BLOCK_SAMPLES:
+            self._start_block(self._blk[4], self._blk[1] + self.BLOCK_SAMPLES)
+        w = self._blk[2][self._pos]
+        self._pos += 1
+        return float(self.turb.sigma_w_m_s * w)
 
     def samples(self, n: int) -> np.ndarray:
         """The next n samples of w_g (m/s)."""
         n = int(n)
         if n < 0:
             raise ValueError(f"parameter 'n' = {n!r} is invalid: allowed [0, inf)")
-        self._settle()
-        return self.turb.sigma_w_m_s * self._raw(n)
-
-    def next(self) -> float:
-        """The next sample of w_g (m/s): the same as ``samples(1)``, formed BUFFER at a time."""
-        b = self._buf
-        if b is None or b[3] >= b[0].size:
-            y0, k0 = self._y, self.k
-            b = self._buf = [self._raw(self.BUFFER), y0, k0, 0]
-        w = b[0][b[3]]
-        b[3] += 1
-        return float(self.turb.sigma_w_m_s * w)
+        out, i, m, sig = np.empty(n), 0, self.BLOCK_SAMPLES, self.turb.sigma_w_m_s
+        while i < n:
+            if self._pos == m:
+                self._start_block(self._blk[4], self._blk[1] + m)
+            t = min(m - self._pos, n - i)
+            out[i : i + t] = sig * self._blk[2][self._pos : self._pos + t]
+            self._pos += t
+            i += t
+        return out
 
     def save(self) -> tuple:
-        """The generator's position and filter state, for :meth:`restore`."""
-        self._settle()
-        return self._y.copy(), self.k
+        """The generator's position and state, for :meth:`restore` (nothing recomputed)."""
+        return self._blk, self._pos
 
     def restore(self, saved: tuple) -> None:
-        self._buf = None
-        self._y, self.k = saved[0].copy(), saved[1]
-
-    @property
-    def index(self) -> int:
-        """k of the sample :meth:`next` gives next (t_k = k dt)."""
-        return self.k if self._buf is None else self._buf[2] + self._buf[3]
+        self._blk, self._pos = saved
 
 
 __all__ = [
