@@ -9,8 +9,8 @@ Two routes, both against the analytic one-sided spectrum |H(iω)|² of the shapi
   the pooled σ. A band's standard error is set by the record, not by the generator: a band of
   width B (rad/s) in a total record T holds at most ν = B T/π degrees of freedom, a relative
   standard error √(2/ν) = √(2π/(B T)); Welch's Hann segments with 50 % overlap reach
-  κ √(2π/(B T)), κ² ≈ 1.25 (measured on the generator's own white noise: 9.6 % against 8.7 %
-  in 30 records of 600 s, band 5.5–6.8 rad/s). Bands are therefore widened at the low end
+  κ √(2π/(B T)), κ² ≈ 1.25 (the spread of the generator's own white noise in the bands,
+  scripts/turbulence-check: median κ² 1.18 over 5 records of 600 s, 1.27 over 40). Bands are therefore widened at the low end
   (merged from ten a decade) until that is at most ``band_se`` (3.3 % by default: ±10 % is 3
   standard errors). The σ estimate of one record of length T has the relative standard error
   √(2π ∫Φ² dω / T) / (2σ²) (a Gaussian process), stated beside the result.
