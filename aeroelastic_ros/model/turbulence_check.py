@@ -10,10 +10,11 @@ Two routes, both against the analytic one-sided spectrum |H(iω)|² of the shapi
   width B (rad/s) in a total record T holds at most ν = B T/π degrees of freedom, a relative
   standard error √(2/ν) = √(2π/(B T)); Welch's Hann segments with 50 % overlap reach
   κ √(2π/(B T)), κ² ≈ 1.25 (the spread of the generator's own white noise in the bands,
-  scripts/turbulence-check: median κ² 1.18 over 5 records of 600 s, 1.27 over 40). Bands are therefore widened at the low end
-  (merged from ten a decade) until that is at most ``band_se`` (3.3 % by default: ±10 % is 3
-  standard errors). The σ estimate of one record of length T has the relative standard error
-  √(2π ∫Φ² dω / T) / (2σ²) (a Gaussian process), stated beside the result.
+  scripts/turbulence-check: median κ² 1.18 over 5 records of 600 s, 1.27 over 40). Bands are
+  therefore widened at the low end (merged from ten a decade) until that is at most
+  ``band_se`` (3.3 % by default: ±10 % is 3 standard errors). The σ estimate of one record of
+  length T has the relative standard error √(2π ∫Φ² dω / T) / (2σ²) (a Gaussian process),
+  stated beside the result.
 """
 
 from __future__ import annotations
