@@ -23,3 +23,7 @@ TELEMETRY = (JOINT_STATES, PHASE, LOAD_FACTOR, AERO_LOAD)
 RECORDED = (*TELEMETRY, CONFIG, EVENTS, FEEDBACK, ESTIMATE, PREDICTION, DIAGNOSTICS, CLOCK)
 """What the recorder records by default: every topic (``/clock`` too, 10 a second: the bag
 holds the sim time of its log times)."""
+GUST = "wing/gust"
+"""The vertical gust velocity w_g (m/s, up) at the reference strip, every sample while the
+simulator's turbulence is not 'none' (geometry_msgs/Vector3Stamped, z)."""
+RECORDED = (*RECORDED, GUST)
