@@ -20,18 +20,56 @@ pole is matched to the nearest original one; standard errors are the bootstrap s
 deviations and intervals the percentile intervals (``confidence``, default 95 %). This assumes
 white residuals, which block averaging of white measurement noise preserves.
 
-:func:`log_decrement` is the classical single-mode estimate (optionally after a zero-phase
-band-pass that isolates one mode): regression of ln |peak| against peak time, with a t-interval.
+Guards (every window returns a result or an :class:`IdentificationRefused`, a ValueError with a
+one-line reason, in bounded time): the window is scaled to unit peak before any arithmetic (a
+decay of 1e300 or 1e-300 identifies as one of 1; a peak beyond :data:`MAX_PEAK` is refused); a
+run of more than ``max_repeats`` identical consecutive samples (a state reset to rest, a held
+sensor) is refused; every matrix handed to LAPACK is checked finite first and a LAPACK failure
+is a refusal; a pole that would grow by more than :data:`MAX_GROWTH` over the window
+(``|z|^(N-1)``, a fit of the window's edge, never a mode) or is not finite is dropped with a note
+before it reaches the Vandermonde matrix.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 _TWO_PI = 2.0 * math.pi
+MAX_GROWTH = 1e8  # a pole growing by more than this over the window is spurious (dropped)
+MIN_POLE = 1e-12  # |z| below this: decayed to nothing in one sample (dropped)
+MAX_PEAK = 1e300  # a window beyond this peak is refused (its singular values would overflow)
+
+
+class IdentificationRefused(ValueError):
+    """A window the pencil does not identify; the message is the one-line reason."""
+
+
+def _finite(name: str, a: np.ndarray) -> np.ndarray:
+    """``a`` if every entry is finite, else IdentificationRefused (never hand LAPACK inf/NaN)."""
+    if not np.isfinite(a).all():
+        raise IdentificationRefused(f"matrix_pencil: {name} is not finite (window refused)")
+    return a
+
+
+def admissible_poles(z: np.ndarray, n: int) -> tuple[np.ndarray, list[str]]:
+    """The poles that may enter ``z^k`` for k < n: finite, |z| >= MIN_POLE and growing by at most
+    MAX_GROWTH over the n samples; and a note per dropped one."""
+    z = np.asarray(z, dtype=complex)
+    notes = []
+    mag = np.abs(z)
+    ok = np.isfinite(z) & (mag >= MIN_POLE)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        growth = (max(n, 2) - 1) * np.log(np.where(ok, mag, 1.0))
+    big = ok & (growth > math.log(MAX_GROWTH))
+    for zi in z[big]:
+        notes.append(f"spurious pole |z| = {abs(zi):.3g} (grows by more than {MAX_GROWTH:g} "
+                     "over the window) dropped")  # fmt: skip
+    if not np.isfinite(z).all():
+        notes.append(f"{int(np.count_nonzero(~np.isfinite(z)))} non-finite pole(s) dropped")
+    return z[ok & ~big], notes
 
 
 @dataclass(frozen=True)
@@ -88,8 +126,14 @@ def hankel_svd(y: np.ndarray, pencil: int) -> tuple[np.ndarray, np.ndarray]:
     idx = np.arange(rows)[:, None] + np.arange(pencil + 1)[None, :]
     from scipy import linalg  # here: the flutter and map commands import this module, not scipy
 
-    _, sv, vh = linalg.svd(y[idx], full_matrices=False, lapack_driver="gesdd")
-    return sv, vh
+    h = _finite("the Hankel matrix", y[idx])
+    for driver in ("gesdd", "gesvd"):  # gesvd is slower but converges where gesdd may not
+        try:
+            _, sv, vh = linalg.svd(h, full_matrices=False, lapack_driver=driver)
+            return sv, vh
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+    raise IdentificationRefused("matrix_pencil: the SVD of the Hankel matrix did not converge")
 
 
 def select_order(sv: np.ndarray, max_order: int, ratio: float = 3.0) -> int:
@@ -112,32 +156,53 @@ def top_right_vectors(y: np.ndarray, pencil: int, order: int) -> np.ndarray:
     n = y.size
     idx = np.arange(n - pencil)[:, None] + np.arange(pencil + 1)[None, :]
     h = y[idx]
-    _, vec = np.linalg.eigh(h.T @ h)
+    g = _finite("the Gram matrix", h.T @ h)
+    try:
+        _, vec = np.linalg.eigh(g)
+    except np.linalg.LinAlgError as e:
+        raise IdentificationRefused(
+            f"matrix_pencil: eigh of the Gram matrix failed ({e})"
+        ) from None
     return vec[:, : -order - 1 : -1].T
 
 
 def pencil_poles(vh: np.ndarray, order: int) -> np.ndarray:
     """Discrete poles z_i from the leading `order` right singular vectors."""
-    v = vh[:order].conj().T  # (L+1) x M
+    v = _finite("the singular vectors", vh[:order].conj().T)  # (L+1) x M
     v1, v2 = v[:-1], v[1:]
-    return np.linalg.eigvals(np.linalg.pinv(v1) @ v2)
+    try:
+        return np.linalg.eigvals(_finite("the pencil", np.linalg.pinv(v1) @ v2))
+    except np.linalg.LinAlgError as e:
+        raise IdentificationRefused(
+            f"matrix_pencil: the pencil's eigenvalues failed ({e})"
+        ) from None
 
 
 def residues(y: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Least-squares R in y_k = Σ R_i z_i^k."""
-    k = np.arange(y.size)[:, None]
-    vand = np.exp(k * np.log(z.astype(complex))[None, :])
-    r, *_ = np.linalg.lstsq(vand, y.astype(complex), rcond=None)
+    """Least-squares R in y_k = Σ R_i z_i^k (the poles as :func:`admissible_poles` leaves them)."""
+    vand = _finite("the Vandermonde matrix", vandermonde(z, y.size))
+    try:
+        r, *_ = np.linalg.lstsq(vand, _finite("the window", y).astype(complex), rcond=None)
+    except np.linalg.LinAlgError as e:
+        raise IdentificationRefused(f"matrix_pencil: residues not found ({e})") from None
     return r
+
+
+def vandermonde(z: np.ndarray, n: int) -> np.ndarray:
+    """``z_i^k`` for k = 0..n-1 (n x M); a pole outside :func:`admissible_poles` is refused."""
+    z = np.asarray(z, dtype=complex)
+    kept, why = admissible_poles(z, n)
+    if kept.size != z.size:
+        raise IdentificationRefused(f"matrix_pencil: {why[0] if why else 'pole refused'}")
+    k = np.arange(n)[:, None]
+    return np.exp(k * np.log(z)[None, :])
 
 
 def _fit_window(y: np.ndarray, pencil: int, order: int):
     vh = top_right_vectors(y, pencil, order)
-    z = pencil_poles(vh, order)
-    z = z[np.abs(z) > 1e-12]
+    z, _ = admissible_poles(pencil_poles(vh, order), y.size)
     r = residues(y, z)
-    k = np.arange(y.size)[:, None]
-    fitted = (np.exp(k * np.log(z.astype(complex))[None, :]) @ r).real
+    fitted = (vandermonde(z, y.size) @ r).real
     return z, r, fitted
 
 
@@ -151,7 +216,9 @@ def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, list
     notes = []
     d = np.diff(t)
     if d.size == 0 or not np.all(d > 0):
-        raise ValueError("identification: t must be strictly increasing with >= 2 samples")
+        raise IdentificationRefused(
+            "identification: t must be strictly increasing with >= 2 samples"
+        )
     step = (t[-1] - t[0]) / (t.size - 1)
     if np.max(np.abs(d - step)) > 1e-3 * step:
         tu = t[0] + step * np.arange(t.size)
@@ -205,6 +272,7 @@ def matrix_pencil(
     n_boot: int = 200,
     confidence: float = 0.95,
     seed: int | None = None,
+    max_repeats: int | None = 2,
 ) -> PencilResult:
     """Identify the modes of one free-decay window ``(t, x)``; see the module docstring.
 
@@ -233,6 +301,10 @@ def matrix_pencil(
         Level of the bootstrap intervals, in (0, 1).
     seed : int, optional
         Seed of the bootstrap's random generator.
+    max_repeats : int or None
+        The longest run of identical consecutive samples accepted (default 2); a longer one (a
+        state reset to rest or a held sensor inside the window, never a free decay) is refused.
+        None: no such check.
 
     Returns
     -------
@@ -245,9 +317,10 @@ def matrix_pencil(
 
     Raises
     ------
-    ValueError
-        If t and x differ in length or are not finite, a setting is out of range, or fewer
-        than 8 samples remain after decimation.
+    IdentificationRefused
+        (a ValueError) with a one-line reason, if t and x differ in length or are not finite, a
+        setting is out of range, fewer than 8 samples remain after decimation, the window is all
+        zero or holds more than ``max_repeats`` identical samples in a row, or LAPACK fails.
 
     Examples
     --------
@@ -263,13 +336,29 @@ def matrix_pencil(
     t = np.asarray(t, dtype=float).ravel()
     x = np.asarray(x, dtype=float).ravel()
     if t.shape != x.shape:
-        raise ValueError("matrix_pencil: t and x must have the same length")
+        raise IdentificationRefused("matrix_pencil: t and x must have the same length")
     if not (np.isfinite(t).all() and np.isfinite(x).all()):
-        raise ValueError("matrix_pencil: t and x must be finite")
+        raise IdentificationRefused("matrix_pencil: t and x must be finite")
     if not 0.0 < pencil_fraction < 1.0:
-        raise ValueError("matrix_pencil: pencil_fraction must lie in (0, 1)")
+        raise IdentificationRefused("matrix_pencil: pencil_fraction must lie in (0, 1)")
     if not 0.0 < confidence < 1.0:
-        raise ValueError("matrix_pencil: confidence must lie in (0, 1)")
+        raise IdentificationRefused("matrix_pencil: confidence must lie in (0, 1)")
+    if max_repeats is not None:
+        run, at = longest_repeat(x)
+        if run > max_repeats:
+            raise IdentificationRefused(
+                f"matrix_pencil: {run} identical samples in a row from t = {t[at]:.6g} s "
+                f"(more than {max_repeats}): a reset to rest or a held signal, not a free decay"
+            )
+    scale = float(np.max(np.abs(x))) if x.size else 0.0
+    if scale == 0.0:
+        raise IdentificationRefused("matrix_pencil: every sample is zero: nothing to identify")
+    if scale > MAX_PEAK:
+        raise IdentificationRefused(
+            f"matrix_pencil: peak |x| = {scale:.3g} is beyond {MAX_PEAK:g}: its fit would "
+            "overflow the float range"
+        )
+    x = x / scale  # unit peak: no overflow in the boxcar, the Gram matrix or the residues
     t, x, notes = _uniform(t, x)
     dt_raw = (t[-1] - t[0]) / (t.size - 1)
     q = max(1, -(-x.size // max_samples))
@@ -278,7 +367,9 @@ def matrix_pencil(
     td, y = _boxcar(t, x, q)
     n = y.size
     if n < 8:
-        raise ValueError(f"matrix_pencil: need at least 8 samples after decimation, got {n}")
+        raise IdentificationRefused(
+            f"matrix_pencil: need at least 8 samples after decimation, got {n}"
+        )
     dt = dt_raw * q
     pencil = int(min(max(round(pencil_fraction * n), 2), n - 2))
     sv, vh = hankel_svd(y, pencil)
@@ -288,12 +379,13 @@ def matrix_pencil(
         if n_modes:
             order = min(max(order, 2 * n_modes), max_rank)
     if not 1 <= order <= max_rank:
-        raise ValueError(f"matrix_pencil: order must lie in [1, {max_rank}], got {order}")
-    z = pencil_poles(vh, order)
-    z = z[np.abs(z) > 1e-12]
+        raise IdentificationRefused(
+            f"matrix_pencil: order must lie in [1, {max_rank}], got {order}"
+        )
+    z, dropped = admissible_poles(pencil_poles(vh, order), n)
+    notes += dropped
     r = residues(y, z)
-    k = np.arange(n)[:, None]
-    fitted = (np.exp(k * np.log(z.astype(complex))[None, :]) @ r).real
+    fitted = (vandermonde(z, n) @ r).real
     res = y - fitted
     t0 = float(t[0])
     shift = float(td[0] - t0)  # the first block's centre lies this far after t[0]
@@ -315,6 +407,38 @@ def matrix_pencil(
     )
     if n_boot > 0 and modes:
         _bootstrap(out, y, fitted, res - res.mean(), n_boot, confidence, seed)
+    return _rescaled(out, scale)
+
+
+def longest_repeat(x: np.ndarray) -> tuple[int, int]:
+    """(length, start index) of the longest run of identical consecutive samples of ``x``."""
+    if x.size == 0:
+        return 0, 0
+    change = np.flatnonzero(np.diff(x) != 0.0) + 1
+    starts = np.r_[0, change]
+    lengths = np.diff(np.r_[starts, x.size])
+    i = int(np.argmax(lengths))
+    return int(lengths[i]), int(starts[i])
+
+
+def _rescaled(out: PencilResult, scale: float) -> PencilResult:
+    """The result of a window fitted at unit peak, in the window's own scale; a mode or real
+    pole whose values are not finite there (an amplitude beyond the float range, a boxcar gain
+    of zero) is dropped with a note."""
+    modes = []
+    for m in out.modes:
+        m = replace(m, amplitude=m.amplitude * scale, amplitude_se=m.amplitude_se * scale)
+        if all(math.isfinite(v) for v in (m.zeta, m.omega_rad_s, m.omega_n_rad_s, m.amplitude)):
+            modes.append(m)
+        else:
+            out.notes.append(f"mode at {m.omega_rad_s:.6g} rad/s dropped: not finite")
+    out.modes = modes
+    real = [(rate, a * scale) for rate, a in out.real_poles]
+    out.real_poles = [(r, a) for r, a in real if math.isfinite(r) and math.isfinite(a)]
+    if len(out.real_poles) < len(real):
+        out.notes.append(f"{len(real) - len(out.real_poles)} real pole(s) dropped: not finite")
+    out.singular_values = out.singular_values * scale
+    out.residual_rms *= scale
     return out
 
 
@@ -444,13 +568,18 @@ def log_decrement(
 
 
 __all__ = [
+    "MAX_GROWTH",
+    "IdentificationRefused",
     "Mode",
     "PencilResult",
+    "admissible_poles",
     "hankel_svd",
+    "longest_repeat",
     "log_decrement",
     "matrix_pencil",
     "pencil_poles",
     "residues",
     "select_order",
     "top_right_vectors",
+    "vandermonde",
 ]
