@@ -21,7 +21,7 @@ import numpy as np
 
 from . import topics
 from .core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
-from .core.monitor_status import phase_status, prediction_values, sweep_status
+from .core.monitor_status import phase_status, prediction_values, refused_status, sweep_status
 from .model.phase_space import LIMIT_CYCLE, UNSTABLE
 from .model.sweep import sweep_step
 
@@ -49,10 +49,10 @@ class OfflineMonitor:
         p.update(params or {})
         self.p = p
         self.core = MonitorCore({k: p[k] for k in MONITOR_SPECS}, p["decay_window_s"],
-                                p["min_decay_s"])  # fmt: skip
+                                p["min_decay_s"], p["max_lost_samples"])  # fmt: skip
         self.points: list = []
         self.prediction = None
-        self.counts = {"identified_steps": 0, "failed_steps": 0}
+        self.counts = {"identified_steps": 0, "failed_steps": 0, "reported_steps": 0}
         self.last_step: dict = {}
         self._next_diag: float | None = None
         self._take: list[bytes] = []
@@ -94,7 +94,7 @@ class OfflineMonitor:
             if new_sweep:  # the node's worker drops what it had queued of the old sweep
                 self.points, self.prediction = [], None
             else:
-                self._identify([done])
+                self._identify(done)
         elif topic == topics.EVENTS:
             self._identify(c.on_event(text))
         elif topic == topics.FEEDBACK:
@@ -126,7 +126,7 @@ class OfflineMonitor:
             self._write(
                 topics.ESTIMATE, ns, {"header": _header(ns, "phase_space"), "vector": vector}
             )
-        self._identify([done])
+        self._identify(done)
         for state in changes:
             self.publish_diagnostics(state)
 
@@ -140,18 +140,30 @@ class OfflineMonitor:
 
     def _identify(self, windows) -> None:
         for w in windows:
-            if w is None:
+            reason = self.core.refusal(w)
+            if reason is not None:  # lost samples: as the node, refused, never identified
+                self.counts["reported_steps"] += 1
+                self.last_step = refused_status(w, reason, True, self.counts["reported_steps"])
+                self.last_step.pop("_log")
+                self.publish_diagnostics()
                 continue
             t, xi, alpha = w.arrays()
             try:
                 point, self.points, self.prediction = sweep_step(
                     self.points, w.speed, t, xi, alpha, self.p["sweep_bootstrap"]
                 )
-            except (ValueError, np.linalg.LinAlgError):  # fmt: skip
+            except (ValueError, np.linalg.LinAlgError) as e:  # fmt: skip
                 self.counts["failed_steps"] += 1
+                self.counts["reported_steps"] += 1
+                self.last_step = refused_status(w, str(e).splitlines()[0], False,
+                                                self.counts["reported_steps"])  # fmt: skip
+                self.last_step.pop("_log")
+                self.publish_diagnostics()
                 continue
             self.counts["identified_steps"] += 1
-            self.last_step = sweep_status(w, t, alpha, point, self.prediction)
+            self.counts["reported_steps"] += 1
+            self.last_step = sweep_status(w, t, alpha, point, self.prediction,
+                                          self.counts["reported_steps"])  # fmt: skip
             self.last_step.pop("_log")
             b = self.prediction.best if self.prediction is not None else None
             if b is not None and all(math.isfinite(v) for v in (b.V_F, b.lower, b.upper)):
@@ -171,7 +183,8 @@ class OfflineMonitor:
         level = "error" if verdict == UNSTABLE else "warn" if verdict == LIMIT_CYCLE else "ok"
         statuses = [("phase space", *phase_status(state, extra, level))]
         if self.last_step:
-            statuses.append(("sweep", "ok", self.last_step["message"], self.last_step["values"]))
+            statuses.append(("sweep", self.last_step["level"], self.last_step["message"],
+                             self.last_step["values"]))  # fmt: skip
         t = state["verdict_time"] if changed else state["t_last"]
         if not math.isfinite(t):
             return  # nothing judged yet: the node would stamp it with its clock

@@ -207,14 +207,14 @@ def test_decay_window_matches_channels_by_stamp_and_completes():
         DecayWindow(1.0, 0.0, 0.0)
 
 
-def config_doc(speed, sweep=15.0, dimensional=False, U=80.0, b=1.0):
+def config_doc(speed, sweep=15.0, dimensional=False, U=80.0, b=1.0, stamp=1.0):
     key = "speed_m_s" if dimensional else "speed"
     derived = {"b_m": b, "U_m_s": U, "V": speed, "U_inf_m_s": U * 1.03}
     return {
         "schema": "aeroelastic_ros/config@1",
         "params": {key: speed, "sweep_deg": sweep},
         "derived": derived,
-        "stamp": 1.0,
+        "stamp": stamp,
     }
 
 
@@ -232,37 +232,42 @@ def test_sweep_config_reads_the_speed_in_its_unit_and_keys_the_rest():
 def test_tracker_opens_a_window_at_the_end_of_each_accepted_pulse():
     tr = SweepTracker(decay_s=0.5, min_decay_s=0.2)
     done, new = tr.on_config(config_doc(1.2, U=50.0, b=1.0))  # 50 τ per second
-    assert done is None and new
+    assert done == [] and new
     tr.on_event("blast", "b1", 5.0)  # ends 5 τ = 0.1 s after its start
     tr.on_event("gust_sharp", "g1", None)  # never ends: no free decay to identify
-    assert tr.on_feedback("g1", True, 2.0) is None and not tr.collecting
-    assert tr.on_feedback("b1", False, 2.0) is None and not tr.collecting  # refused
-    assert tr.on_feedback("b1", True, 2.0) is None and tr.collecting
+    assert tr.on_feedback("g1", True, 2.0) == [] and not tr.collecting
+    assert tr.on_feedback("b1", False, 2.0) == [] and not tr.collecting  # refused
+    assert tr.on_feedback("b1", True, 2.0) == [] and tr.collecting
     assert tr.window.t_from == pytest.approx(2.1) and tr.window.speed == 1.2
-    out = None
+    out = []
     for k in range(2000, 2700):
         tr.on_alpha(k * 1_000_000, 0.1)
         out = tr.on_xi(k * 1_000_000, math.sin(k / 10)) or out
-        if out is not None:
+        if out:
             break
-    assert out is not None and k == 2600 and not tr.collecting
-    t, xi, al = out.arrays()
+    assert len(out) == 1 and k == 2600 and not tr.collecting
+    t, xi, al = out[0].arrays()
     assert t[0] == pytest.approx(2.1) and t[-1] == pytest.approx(2.6) and al is not None
-    # a second pulse cut short by a speed change: kept if long enough, same sweep
+    # a second pulse cut short by a speed change at t = 3.45 s: kept if long enough, same sweep
     tr.on_event("sonic_boom", "s1", 5.0)  # r = 2: ends 0.2 s after its start
     tr.on_feedback("s1", True, 3.0)
     assert tr.window.t_from == pytest.approx(3.2)
     for k in range(3200, 3450):
         tr.on_xi(k * 1_000_000, 0.0)
-    done, new = tr.on_config(config_doc(1.3, U=54.0))
-    assert done is not None and not new and not tr.collecting
+    done, new = tr.on_config(config_doc(1.3, U=54.0, stamp=3.45))
+    assert done == [] and not new and tr.collecting  # the sample at 3.45 s has not come yet
+    assert tr.window.cut_by.startswith("configuration") and tr.window.t_end == pytest.approx(3.45)
+    (done,) = tr.on_xi(3_450_000_000, 0.0)  # the configuration's own sample is the old one's
+    t, _, _ = done.arrays()
+    assert t[0] == pytest.approx(3.2) and t[-1] == pytest.approx(3.45) and t.size == 251
+    assert not tr.collecting
     tr.on_event("blast", "b2", 5.0)
     tr.on_feedback("b2", True, 4.0)
-    done, new = tr.on_config(config_doc(1.3, sweep=30.0))  # too short, and a new wing
-    assert done is None and new and tr.counts["short_windows"] == 1
-    assert tr.on_feedback("zz", True, 5.0) is None and not tr.collecting
+    done, new = tr.on_config(config_doc(1.3, sweep=30.0, stamp=4.1))  # a new wing: dropped
+    assert done == [] and new and tr.counts["windows_dropped"] == 1
+    assert tr.on_feedback("zz", True, 5.0) == [] and not tr.collecting
     assert tr.counts["pulses_unknown"] == 2  # g1 (no end) and zz (not seen yet)
-    assert tr.on_event("blast", "zz", 5.0) is None  # its event after its acceptance
+    assert tr.on_event("blast", "zz", 5.0) == []  # its event after its acceptance
     assert tr.collecting and tr.window.t_from == pytest.approx(5.0 + 5.0 / 80.0)
     with pytest.raises(ValueError, match="min_decay_s"):
         SweepTracker(decay_s=0.5, min_decay_s=1.0)

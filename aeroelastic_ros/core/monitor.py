@@ -6,7 +6,9 @@ Fed the serialized ``wing/phase`` samples in bulk (x = ξ, y = ξ', z = N, stamp
 * runs a :class:`~aeroelastic_ros.model.phase_space.PhaseSpaceMonitor` (reset at every new
   configuration, with 2π/ω_F as its first period guess; samples stamped before the configuration
   belong to the old one and are dropped);
-* gathers the free decay after each accepted pulse (:mod:`.sweep_tracker`) for identification;
+* gathers the free decay after each accepted pulse (:mod:`.sweep_tracker`) for identification,
+  windows cut by sim-time stamps only (every sample goes to the tracker, whenever it arrives) and
+  refused as insufficient data (:meth:`MonitorCore.refusal`) when they lost samples;
 * counts every stream against its stamps (:class:`~.telemetry.StampCounter`): what was lost
   between publisher and monitor is on ``/diagnostics``.
 
@@ -80,6 +82,12 @@ NODE_SPECS: dict[str, Spec] = {
              "-", 0, 2000, default=200),
         Spec("sweep_pitch", "int", "1: also identify from alpha (wing/joint_states), for noisy "
              "data; costs a second 1 kHz stream", "-", 0, 1, default=0),
+        Spec("sweep_timeout_s", "float", "an identification running longer is abandoned, its "
+             "worker restarted and the step refused (repeat the test point)", "s", 0.5, 3600.0,
+             default=30.0),
+        Spec("max_lost_samples", "int", "samples a decay window may lose before its step is "
+             "refused as insufficient data (0: refuse at the first lost sample)", "-", 0,
+             1_000_000, default=0),
     ]
 }  # fmt: skip
 """The monitor node's own parameters (beside :data:`MONITOR_SPECS`)."""
@@ -115,15 +123,18 @@ class _Ring:
 class MonitorCore:
     """See the module docstring. ``params`` are MonitorParams values by name."""
 
-    def __init__(self, params: dict, decay_s: float = 1.5, min_decay_s: float = 0.5):
+    def __init__(self, params: dict, decay_s: float = 1.5, min_decay_s: float = 0.5,
+                 max_lost: int = 0):  # fmt: skip
         self.params = monitor_params(params)
+        self.max_lost = int(max_lost)
         self.mon = PhaseSpaceMonitor(self.params)
         self.tracker = SweepTracker(decay_s, min(min_decay_s, decay_s))
         self.config: WingConfig | None = None
         self.t_config_ns = -(1 << 62)
         self.phase = StampCounter()
         self.alpha = StampCounter()
-        self.counts = {"dropped_old_samples": 0, "bad_config": 0, "resets": 0, "bad_events": 0}
+        self.counts = {"dropped_old_samples": 0, "bad_config": 0, "resets": 0, "bad_events": 0,
+                       "refused_steps": 0}  # fmt: skip
         self._ring, self._ring_alpha = _Ring(3), _Ring(1)
         self.errors: list[str] = []
         self._reset_due: str | None = None  # a reset waiting for the next batch
@@ -155,16 +166,16 @@ class MonitorCore:
             self.mon.update(t * 1e-9, v[:, 0], v[:, 1], v[:, 2])
         return f"monitor reset: {why}"
 
-    def on_config(self, text) -> tuple[str | None, DecayWindow | None, bool]:
-        """(log line or None if nothing changed, a window this closed, whether a new sweep
+    def on_config(self, text) -> tuple[str | None, list[DecayWindow], bool]:
+        """(log line or None if nothing changed, the windows this finished, whether a new sweep
         starts). A bad document is counted and logged, and changes nothing."""
         try:
             cfg = parse_config(text)
         except ValueError as e:
             self.counts["bad_config"] += 1
-            return f"wing/config ignored: {str(e).splitlines()[0]}", None, False
+            return f"wing/config ignored: {str(e).splitlines()[0]}", [], False
         if self.config is not None and cfg.key == self.config.key:
-            return None, None, False
+            return None, [], False
         done, new_sweep = self.tracker.on_config(cfg)
         self.config = cfg
         self.t_config_ns = round(cfg.stamp * 1e9)
@@ -172,16 +183,28 @@ class MonitorCore:
         return self.reset(f"configuration of t = {cfg.stamp:.6g} s"), done, new_sweep
 
     # ---- pulses -------------------------------------------------------------------------
-    def _backfill(self, window: DecayWindow | None) -> DecayWindow | None:
+    def _backfill(self, window: DecayWindow | None) -> list[DecayWindow]:
         """Give a newly opened window the samples already seen (a late acceptance)."""
         w = self.tracker.window
         if w is None or w is window:
-            return None
+            return []
         t, v = self._ring.since(round(w.t_from * 1e9))
         ta, va = self._ring_alpha.since(round(w.t_from * 1e9))
         if ta.size:
             w.add_batch(ta, va[:, 0], alpha=True)
-        return self.tracker.on_batch(t, v[:, 0]) if t.size else None
+        if not t.size:
+            return []
+        ok = np.isfinite(v[:, 0])
+        w.add_batch(t[ok], v[ok, 0])
+        return self.tracker.on_batch(t[:0], v[:0, 0])  # (what that finished)
+
+    def refusal(self, window: DecayWindow) -> str | None:
+        """Why a finished window is not identified (None: it is): it lost samples. Counted."""
+        if window.lost <= self.max_lost:
+            return None
+        self.counts["refused_steps"] += 1
+        return (f"insufficient data: {window.lost} of {window.expected()} samples lost in the "
+                "decay window; repeat the test point")  # fmt: skip
 
     def on_event(self, text) -> list[DecayWindow]:
         try:
@@ -191,7 +214,7 @@ class MonitorCore:
             return []
         before = self.tracker.window
         done = self.tracker.on_event(ev.kind, ev.id, ev.tau_p)
-        return [w for w in (done, self._backfill(before)) if w is not None]
+        return done + self._backfill(before)
 
     def on_feedback(self, text) -> list[DecayWindow]:
         try:
@@ -200,24 +223,26 @@ class MonitorCore:
             return []
         before = self.tracker.window
         done = self.tracker.on_feedback(fb.id, fb.accepted, fb.t_start)
-        return [w for w in (done, self._backfill(before)) if w is not None]
+        return done + self._backfill(before)
 
     # ---- samples ------------------------------------------------------------------------
-    def on_phase(self, batch: list[bytes]) -> tuple[list, list, DecayWindow | None]:
+    def on_phase(self, batch: list[bytes]) -> tuple[list, list, list[DecayWindow]]:
         """Serialized PointStamped samples, oldest first: (cycle estimates completed, the
-        monitor's state at each change of verdict, a decay window completed or None)."""
+        monitor's state at each change of verdict, the decay windows finished)."""
         if self._reset_due:
             self.reset(self._reset_due)
         if not batch:
-            return [], [], None
+            return [], [], []
         t, v = read_points(batch)
         self.phase.add_many(t)
-        new = t >= self.t_config_ns
+        self._ring.push(t, v)
+        ok = np.isfinite(v[:, 0])  # every sample to the tracker: windows are cut by stamps
+        done = self.tracker.on_batch(t[ok], v[ok, 0])
+        new = t >= self.t_config_ns  # the phase-space monitor: the current configuration only
         self.counts["dropped_old_samples"] += int(t.size - new.sum())
         t, v = t[new], v[new]
-        self._ring.push(t, v)
         if t.size == 0:
-            return [], [], None
+            return [], [], done
         est, changes = [], []
         for i in range(0, t.size, CHUNK):  # a verdict is reported at the chunk it changed in
             c = slice(i, i + CHUNK)
@@ -230,8 +255,7 @@ class MonitorCore:
                 changes.append(self.mon.state())
         est = [e for e in est if e.section == "max" and math.isfinite(e.zeta)
                and math.isfinite(e.omega_rad_s)]  # fmt: skip
-        ok = np.isfinite(v[:, 0])
-        return est, changes, self.tracker.on_batch(t[ok], v[ok, 0])
+        return est, changes, done
 
     def on_joint_states(self, batch: list[bytes]) -> None:
         """Serialized JointState samples: α (the joint named "pitch", else the second)."""
@@ -242,8 +266,8 @@ class MonitorCore:
         ok = np.isfinite(a)
         t, a = t[ok], a[ok]
         self._ring_alpha.push(t, a[:, None])
-        if self.tracker.window is not None and t.size:
-            self.tracker.window.add_batch(t, a, alpha=True)
+        if t.size:
+            self.tracker.on_alpha_batch(t, a)
 
     # ---- state ----------------------------------------------------------------------------
     def stream_values(self) -> dict:

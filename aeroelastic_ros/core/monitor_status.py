@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["phase_status", "prediction_values", "sweep_status"]
+__all__ = ["phase_status", "prediction_values", "refused_status", "sweep_status"]
 
 
 def _num(v: float, fmt: str = ".6g") -> str:
@@ -53,8 +53,26 @@ def prediction_values(pred, points: int) -> dict:
     }
 
 
-def sweep_status(window, t: np.ndarray, alpha, point, pred) -> dict:
-    """The ``sweep`` status of one identified step: {"message", "values", "_log"}."""
+def refused_status(window, reason: str, repeat: bool, seq: int = 0) -> dict:
+    """The ``sweep`` status (WARN) of a step not identified: {"message", "values", "_log",
+    "level"}; ``repeat``: flying the test point again may give it (lost samples, a timeout)."""
+    t, _, _ = window.arrays()
+    values = {
+        "speed": repr(float(window.speed)),  # exact: the director finds its step by it
+        "result": "refused",
+        "reason": reason,
+        "repeat": "yes" if repeat else "no",
+        "samples": str(t.size),
+        "lost": str(window.lost),
+        "t_end": _num(float(t[-1]), ".9g") if t.size else "n/a",
+        "step_seq": str(seq),
+    }
+    msg = f"speed {window.speed:.6g}: not identified: {reason}"
+    return {"message": msg, "values": values, "_log": f"sweep: {msg}", "level": "warn"}
+
+
+def sweep_status(window, t: np.ndarray, alpha, point, pred, seq: int = 0) -> dict:
+    """The ``sweep`` status of one identified step: {"message", "values", "_log", "level"}."""
     m = point.modes
     d = np.diff(t)
     gaps = int(np.count_nonzero(d > 1.5 * np.median(d))) if d.size else 0
@@ -66,6 +84,9 @@ def sweep_status(window, t: np.ndarray, alpha, point, pred) -> dict:
         "duration_s": _num(float(t[-1] - t[0])),
         "channels": "xi+alpha" if alpha is not None else "xi",
         "t_end": _num(float(t[-1]), ".9g"),
+        "result": "identified",
+        "lost": str(getattr(window, "lost", 0)),
+        "step_seq": str(seq),
     }
     for i, q in enumerate(m, 1):
         values.update({f"zeta_{i}": _num(q.zeta), f"zeta_se_{i}": _num(q.zeta_se),
@@ -85,4 +106,4 @@ def sweep_status(window, t: np.ndarray, alpha, point, pred) -> dict:
     msg = (
         f"speed {window.speed:.6g}: least damped zeta = {least.zeta:.4f} at {least.omega:.4g} rad/s"
     )
-    return {"message": msg, "values": values, "_log": log}
+    return {"message": msg, "values": values, "_log": log, "level": "ok"}

@@ -9,10 +9,16 @@ it. Blocked in the spawning thread, not ignored: an ignored SIGINT is lost to th
 while the pool starts (20-80 ms here), and the node would then not stop; a blocked one is taken by
 another thread. multiprocessing's resource tracker unblocks SIGINT after starting itself, so it is
 started first.
+
+Watchdog: an identification still running ``timeout_s`` after it was handed to the (warm) worker
+is abandoned: the worker process is terminated and a new one started, the step reported through
+``on_error`` with a :class:`IdentificationTimeout`, and the next queued decay goes on. So one bad
+window costs one test point, never the sweep; ``counts`` says how often it happened.
 """
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import signal
 import threading
@@ -22,7 +28,7 @@ from multiprocessing import resource_tracker
 
 from ..model.sweep import sweep_step
 
-__all__ = ["SweepWorker"]
+__all__ = ["IdentificationTimeout", "SweepWorker"]
 
 
 def _warm() -> None:
@@ -31,29 +37,62 @@ def _warm() -> None:
     from scipy import linalg  # noqa: F401
 
 
+class IdentificationTimeout(RuntimeError):
+    """An identification abandoned by the watchdog (the message says after how long)."""
+
+
 class SweepWorker:
     """``submit(window)`` → ``on_result(window, t, alpha, point, prediction)`` or
-    ``on_error(window, exception)``, called on the pool's result thread."""
+    ``on_error(window, exception)``, called on the pool's result thread (or the watchdog's)."""
 
-    def __init__(self, n_boot: int, on_result: Callable, on_error: Callable):
+    def __init__(self, n_boot: int, on_result: Callable, on_error: Callable,
+                 timeout_s: float = 30.0):  # fmt: skip
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"SweepWorker: timeout_s = {timeout_s!r} must be > 0")
         self.n_boot, self.on_result, self.on_error = n_boot, on_result, on_error
+        self.timeout_s = float(timeout_s)
         self._lock = threading.Lock()
-        self._queue: deque = deque()  # (sweep generation, window)
+        self._queue: deque = deque()  # (sweep generation, window, n_boot)
         self._busy = False
         self._gen = 0
+        self._job = 0  # id of the identification in the worker (0: none)
+        self._timer: threading.Timer | None = None
+        self._closed = False
         self.points: list = []
         self.prediction = None
+        self.counts = {"abandoned_identifications": 0, "worker_restarts": 0}
+        self._ready = threading.Event()
+        self._pool = self._start_pool()
+
+    def _start_pool(self):
+        """A new one-process pool, warming up (decays wait for it: the watchdog times work)."""
         resource_tracker.ensure_running()  # (it ends with SIG_UNBLOCK of SIGINT)
         old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # the child's mask
         try:
-            self._pool = multiprocessing.get_context("spawn").Pool(1)
-            self._pool.apply_async(_warm)  # its imports (numpy, scipy, the model) ahead of need
+            pool = multiprocessing.get_context("spawn").Pool(1)
+            self._ready.clear()
+            pool.apply_async(_warm, callback=lambda _, p=pool: self._warmed(p),
+                             error_callback=lambda _, p=pool: self._warmed(p))  # fmt: skip
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        return pool
 
-    def submit(self, window) -> None:
+    def _warmed(self, pool) -> None:
         with self._lock:
-            self._queue.append((self._gen, window))
+            if pool is not self._pool:
+                return
+            self._ready.set()
+            if not self._busy:
+                self._next_locked()
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Whether the worker has finished its start-up (imports) within ``timeout`` s."""
+        return self._ready.wait(timeout)
+
+    def submit(self, window, n_boot: int | None = None) -> None:
+        """Identify ``window`` after those queued (``n_boot``: this one's bootstrap)."""
+        with self._lock:
+            self._queue.append((self._gen, window, self.n_boot if n_boot is None else n_boot))
             if not self._busy:
                 self._next_locked()
 
@@ -63,27 +102,76 @@ class SweepWorker:
             self._gen += 1
             self.points, self.prediction = [], None
 
+    @property
+    def pending(self) -> int:
+        """Decays queued or in the worker."""
+        with self._lock:
+            return len(self._queue) + (1 if self._busy else 0)
+
     def _next_locked(self) -> None:
+        self._busy = False
+        if self._closed or not self._ready.is_set():
+            return  # (the warm-up's callback calls again)
         while self._queue:
-            gen, w = self._queue.popleft()
+            gen, w, n_boot = self._queue.popleft()
             if gen != self._gen:
                 continue  # from a sweep that has since been abandoned
             t, xi, alpha = w.arrays()
-            args = (list(self.points), w.speed, t, xi, alpha, self.n_boot)
+            args = (list(self.points), w.speed, t, xi, alpha, n_boot)
+            self._job += 1
+            job = self._job
             try:
                 self._pool.apply_async(
                     sweep_step, args,
-                    callback=lambda r, g=gen, w=w, t=t, a=alpha: self._done(r, None, g, w, t, a),
-                    error_callback=lambda e, g=gen, w=w, t=t, a=alpha: self._done(
-                        None, e, g, w, t, a),
+                    callback=lambda r, j=job, g=gen, w=w, t=t, a=alpha: self._done(
+                        r, None, j, g, w, t, a),
+                    error_callback=lambda e, j=job, g=gen, w=w, t=t, a=alpha: self._done(
+                        None, e, j, g, w, t, a),
                 )  # fmt: skip
             except ValueError:  # the pool is closed: stopping
                 break
             self._busy = True
+            self._timer = threading.Timer(self.timeout_s, self._expire, (job, w))
+            self._timer.daemon = True
+            self._timer.start()
             return
-        self._busy = False
 
-    def _done(self, result, error, gen, window, t, alpha) -> None:
+    def _take_job(self, job: int) -> bool:
+        """Whether ``job`` is the one running (then it is no longer): under the lock."""
+        if job != self._job or not self._busy:
+            return False  # abandoned by the watchdog, or already taken
+        self._job = 0
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+        return True
+
+    def _expire(self, job: int, window) -> None:
+        """The watchdog: abandon ``job``, restart the worker, go on with the queue."""
+        with self._lock:
+            if self._closed or not self._take_job(job):
+                return
+            old = self._pool
+            self.counts["abandoned_identifications"] += 1
+            self.counts["worker_restarts"] += 1
+            self._pool = self._start_pool()
+            self._busy = False
+        old.terminate()
+        try:
+            self.on_error(
+                window,
+                IdentificationTimeout(
+                    f"identification abandoned after {self.timeout_s:g} s (worker restarted)"
+                ),
+            )
+        except Exception:  # noqa: S110  never kill the watchdog's thread
+            pass
+        # the next decay goes when the new worker is warm (_warmed)
+
+    def _done(self, result, error, job, gen, window, t, alpha) -> None:
+        with self._lock:
+            if not self._take_job(job):
+                return  # abandoned: its step was already reported
         try:
             if error is not None:  # a bad decay costs this step, never the node
                 self.on_error(window, error)
@@ -103,4 +191,9 @@ class SweepWorker:
 
     def close(self) -> None:
         """Stop the worker (an identification in progress is not worth waiting for)."""
-        self._pool.terminate()
+        with self._lock:
+            self._closed = True
+            if self._timer is not None:
+                self._timer.cancel()
+            pool = self._pool
+        pool.terminate()

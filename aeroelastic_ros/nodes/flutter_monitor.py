@@ -9,6 +9,9 @@ Takes every ``wing/phase`` sample (reliable, drained in bulk every ``drain_perio
   limit cycle / centre, ERROR for an unstable focus), stamped with the sim time judged up to,
   with the loss accounting of its inputs (``phase_received``, ``phase_lost``, ...); and status
   ``flutter_monitor: sweep`` with the modes identified at the latest speed step;
+  (or, WARN, why a step was not identified: ``result`` = refused, ``reason``, ``repeat`` = yes
+  when flying the test point again may give it: lost samples, an identification abandoned by
+  the worker's watchdog after ``sweep_timeout_s``; ``abandoned_identifications`` counts those);
 - ``wing/flutter_estimate`` once per cycle: x = ζ, y = ω (rad/s), z = amplitude of ξ;
 - ``wing/flutter_prediction`` (latched) from the third identified speed on: x = predicted
   flutter speed (ZW margin, or the damping extrapolation), y, z = its 95 % bounds.
@@ -27,8 +30,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ..core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
-from ..core.monitor_status import phase_status, prediction_values, sweep_status
-from ..core.sweep_worker import SweepWorker
+from ..core.monitor_status import phase_status, prediction_values, refused_status, sweep_status
+from ..core.sweep_worker import IdentificationTimeout, SweepWorker
 from ..core.telemetry import read_string
 from ..model.phase_space import LIMIT_CYCLE, UNSTABLE
 from . import qos, runner
@@ -50,9 +53,10 @@ class FlutterMonitor(AeroNode):
         super().__init__(NODE_NAME, {**MONITOR_SPECS, **NODE_SPECS}, DYNAMIC)
         p = self.p
         self.core = MonitorCore({k: p[k] for k in MONITOR_SPECS}, p["decay_window_s"],
-                                p["min_decay_s"])  # ValueError: an inconsistent set  # fmt: skip
-        self.sweep = SweepWorker(p["sweep_bootstrap"], self._on_step, self._on_step_error)
-        self.counts = {"identified_steps": 0, "failed_steps": 0}
+                                p["min_decay_s"], p["max_lost_samples"])  # ValueError  # fmt: skip
+        self.sweep = SweepWorker(p["sweep_bootstrap"], self._on_step, self._on_step_error,
+                                 timeout_s=p["sweep_timeout_s"])  # fmt: skip
+        self.counts = {"identified_steps": 0, "failed_steps": 0, "reported_steps": 0}
         self.last_step: dict = {}
         self._steps: list = []  # identified steps waiting to be reported
         tq = qos.profile(p["phase_depth"])
@@ -107,7 +111,7 @@ class FlutterMonitor(AeroNode):
             m.header.stamp.sec, m.header.stamp.nanosec = divmod(round(e.t * 1e9), 1_000_000_000)
             m.vector.x, m.vector.y, m.vector.z = e.zeta, e.omega_rad_s, e.amplitude
             self.pub_est.publish(m)
-        self._submit([done])
+        self._submit(done)
         self._report_steps()
         while self.core.errors:
             self.get_logger().error(self.core.errors.pop(0))
@@ -115,9 +119,14 @@ class FlutterMonitor(AeroNode):
             self.publish_diagnostics(state)
 
     def _submit(self, windows) -> None:
+        """Each finished window to the worker, or refused now (it lost samples)."""
         for w in windows:
-            if w is not None:
+            reason = self.core.refusal(w)
+            if reason is None:
                 self.sweep.submit(w)
+            else:
+                self._steps.append(("refused", w, reason, True))
+        self._report_steps()
 
     def _on_config(self, msg) -> None:
         self.drain()  # the samples of the old configuration first
@@ -125,7 +134,7 @@ class FlutterMonitor(AeroNode):
         if line is None:
             return
         (self.get_logger().warning if "ignored" in line else self.get_logger().info)(line)
-        self._submit([done])
+        self._submit(done)
         if new_sweep:
             self.sweep.new_sweep()
 
@@ -138,15 +147,26 @@ class FlutterMonitor(AeroNode):
 
     # ---- the sweep (on the worker's result thread) --------------------------------------
     def _on_step(self, window, t, alpha, point, pred) -> None:
-        self._steps.append((window, t, alpha, point, pred))  # published by the executor
+        self._steps.append(("ok", window, t, alpha, point, pred))  # published by the executor
 
     def _report_steps(self) -> None:
         while self._steps:
-            self._report(*self._steps.pop(0))
+            kind, *args = self._steps.pop(0)
+            if kind == "ok":
+                self._report(*args)
+            else:
+                self._report_refused(*args)
+
+    def _report_refused(self, window, reason: str, repeat: bool) -> None:
+        self.counts["reported_steps"] += 1
+        self.last_step = refused_status(window, reason, repeat, self.counts["reported_steps"])
+        self.get_logger().warning(self.last_step.pop("_log"))
+        self.publish_diagnostics()
 
     def _report(self, window, t, alpha, point, pred) -> None:
         self.counts["identified_steps"] += 1
-        self.last_step = sweep_status(window, t, alpha, point, pred)
+        self.counts["reported_steps"] += 1
+        self.last_step = sweep_status(window, t, alpha, point, pred, self.counts["reported_steps"])
         self.get_logger().info(self.last_step.pop("_log"))
         if pred is not None:
             b = pred.best
@@ -160,8 +180,10 @@ class FlutterMonitor(AeroNode):
         self.publish_diagnostics()
 
     def _on_step_error(self, window, error) -> None:
+        """On the worker's result or watchdog thread: reported by the executor's next drain."""
         self.counts["failed_steps"] += 1
-        self.get_logger().warning(f"sweep: step at {window.speed:.6g} not used: {error}")
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        self._steps.append(("refused", window, reason, isinstance(error, IdentificationTimeout)))
 
     # ---- outputs ------------------------------------------------------------------------
     def publish_diagnostics(self, state: dict | None = None) -> None:
@@ -169,14 +191,16 @@ class FlutterMonitor(AeroNode):
         core = self.core
         changed = state is not None
         state = state if changed else core.mon.state()
-        extra = dict(core.counts, **self.counts, rejected_samples=core.mon.rejected)
+        extra = dict(core.counts, **self.counts, **self.sweep.counts,
+                     rejected_samples=core.mon.rejected)  # fmt: skip
         extra.update(core.stream_values())
         extra.update(prediction_values(self.sweep.prediction, len(self.sweep.points)))
         extra.update({f"sweep_{k}": v for k, v in core.tracker.counts.items()})
         level, msg, values = phase_status(state, extra, level_of(state["verdict"]))
         statuses = [self.status("phase space", level, msg, values)]
         if self.last_step:
-            statuses.append(self.status("sweep", "ok", self.last_step["message"],
+            statuses.append(self.status("sweep", self.last_step["level"],
+                                        self.last_step["message"],
                                         self.last_step["values"]))  # fmt: skip
         t = state["verdict_time"] if changed else state["t_last"]
         self.publish_status(*statuses, stamp_ns=round(t * 1e9) if math.isfinite(t) else None)
