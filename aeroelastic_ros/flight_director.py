@@ -9,6 +9,7 @@ checked: a refused parameter or a refused pulse ends the flight with the node's 
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 
@@ -29,6 +30,13 @@ from .nodes.spinner import Spinner
 __all__ = ["Director"]
 
 JUDGED = ("stable focus", "limit cycle", "unstable focus")
+
+
+def _seq(values: dict) -> int:
+    try:
+        return int(values.get("step_seq", 1))
+    except ValueError:
+        return 1
 
 
 def _level(value) -> int:
@@ -85,7 +93,7 @@ class Director:
                 if task == "flutter_monitor: phase space":
                     self.judged.append((_level(st.level), values.get("verdict", ""), values))
                 elif task == "flutter_monitor: sweep" and "speed" in values:
-                    self.steps[float(values["speed"])] = values
+                    self.steps[float(values["speed"])] = values  # the latest at that speed
 
     def _on_pred(self, msg):
         with self.lock:
@@ -153,7 +161,9 @@ class Director:
         self._wait(applied, 20.0, f"the simulator to apply {name} = {speed}")
 
     def fire_blast(self, amplitude: float, tau_p: float) -> float:
-        """One blast now (the injector's on-demand event); returns the monitor's judged time."""
+        """One blast now (the injector's on-demand event); returns its sim start time (the
+        event's ``t_start``; the monitor's judged time if the event has none), from which the
+        step is watched: so the next speed change comes after the decay window in sim time."""
         self._set(self.inj, "pulse_injector", demand_amplitude=amplitude, demand_tau_p=tau_p)
         end = time.monotonic() + 20.0
         while True:
@@ -168,7 +178,13 @@ class Director:
         with self.lock:
             self.judged.clear()
             mon = self.status.get("flutter_monitor: phase space")
-        return mon[3] if mon else 0.0
+        judged = mon[3] if mon else 0.0
+        try:
+            t_start = json.loads(res.message).get("t_start")
+        except (ValueError, AttributeError):
+            t_start = None
+        ok = isinstance(t_start, int | float) and not isinstance(t_start, bool)
+        return max(float(t_start), judged) if ok else judged
 
     def watch(self, st, t_from: float, sim_seconds: float, stop_on_error: bool) -> None:
         """Until the monitor has judged ``sim_seconds`` after ``t_from`` (its diagnostics carry
@@ -197,13 +213,23 @@ class Director:
                 raise RuntimeError("a node exited during the flight")
             time.sleep(0.05)
 
-    def step_result(self, speed: float, timeout: float, stop_grace: float | None = None):
-        """The monitor's identification at ``speed`` (a dict; waiting up to ``timeout`` s, and no
-        more than ``stop_grace`` s once the simulator has stopped, if given), or None."""
+    def step_seq(self, speed: float) -> int:
+        """The sequence number of the monitor's latest report at ``speed`` (0: none yet)."""
+        with self.lock:
+            hit = [v for s, v in self.steps.items() if abs(s - speed) <= 1e-6 * speed]
+        return _seq(hit[0]) if hit else 0
+
+    def step_result(self, speed: float, timeout: float, stop_grace: float | None = None,
+                    newer_than: int = 0):  # fmt: skip
+        """The monitor's report at ``speed`` newer than report ``newer_than`` (a dict: its
+        identification, or ``result`` = refused with the ``reason``; waiting up to ``timeout``
+        s, and no more than ``stop_grace`` s once the simulator has stopped, if given), or
+        None."""
         end = time.monotonic() + timeout
         while time.monotonic() < end and self.alive():
             with self.lock:
-                hit = [v for s, v in self.steps.items() if abs(s - speed) <= 1e-6 * speed]
+                hit = [v for s, v in self.steps.items()
+                       if abs(s - speed) <= 1e-6 * speed and _seq(v) > newer_than]  # fmt: skip
                 sim = self.status.get("simulator: integration")
             if hit:
                 return hit[0]

@@ -71,7 +71,8 @@ def summary_document(steps, U_F, unit, res, wing, health=None) -> dict:
         rows.append({"fraction": st.fraction, "speed": st.U_inf, "zeta_monitor": z_m,
                      "zeta_eigen": z_e, "omega_monitor": w_m, "omega_eigen": w_e,
                      "verdict": st.verdict, "stopped": st.stopped,
-                     "predicted": st.predicted()})  # fmt: skip
+                     "predicted": st.predicted(), "repeats": list(getattr(st, "repeats", [])),
+                     "refused": getattr(st, "refused", None)})  # fmt: skip
     below = [r["predicted"] for r in rows if r["fraction"] < 1.0 and r["predicted"]]
     return {
         "unit": unit, "computed_flutter_speed": U_F, "k_F": res.k_F, "steps": rows,
@@ -96,6 +97,12 @@ def summary(steps, U_F, unit, res, wing, health=None) -> None:
               f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
     print("(ζ: damping ratio, negative = growing; ω in rad/s; monitor = the least-damped mode it "
           "identified from the free decay; eigen = the least-damped root of A)")  # fmt: skip
+    for i, st in enumerate(steps):
+        for k, why in enumerate(getattr(st, "repeats", []), 1):
+            print(f"step {i + 1} ({100 * st.fraction:.0f} % V_F) flown again ({k}): the monitor "
+                  f"refused the decay: {why}")  # fmt: skip
+        if getattr(st, "refused", None):
+            print(f"step {i + 1} ({100 * st.fraction:.0f} % V_F) not identified: {st.refused}")
     below = [st.predicted() for st in steps if st.fraction < 1.0 and st.predicted()]
     if below:
         p, lo, hi = below[-1]
@@ -103,7 +110,7 @@ def summary(steps, U_F, unit, res, wing, health=None) -> None:
         print(f"predicted flutter speed from the subcritical steps (monitor): {p:.2f} {unit} "
               f"[{lo:.2f}, {hi:.2f}], {off:+.2f} % from the computed one")  # fmt: skip
     else:
-        n = sum(1 for st in steps if st.fraction < 1.0 and st.sweep)
+        n = sum(1 for st in steps if st.fraction < 1.0 and st.mode()[0] is not None)
         print(
             f"predicted flutter speed from the subcritical steps: none published ({n} "
             "identified steps, 3 needed)"

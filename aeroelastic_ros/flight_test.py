@@ -35,6 +35,12 @@ class StepResult:
     level: int = 0
     stopped: bool = False
     sweep: dict = field(default_factory=dict)  # the monitor's identification at this speed
+    repeats: list = field(default_factory=list)  # why the monitor refused each earlier flight
+
+    @property
+    def refused(self) -> str | None:
+        """The monitor's reason if it refused this step's (last) decay."""
+        return self.sweep.get("reason") if self.sweep.get("result") == "refused" else None
 
     def mode(self) -> tuple[float | None, float | None]:
         """(ζ, ω rad/s) of the least-damped mode the monitor identified, or Nones."""
@@ -68,6 +74,14 @@ def _parse(argv):
     p.add_argument("--rate-factor", type=float, default=1.0, help="sim seconds per wall second")
     p.add_argument("--amplitude", type=float, default=0.02, help="blast ℘_m at each step")
     p.add_argument("--tau-p", type=float, default=5.0, help="blast τ_p at each step")
+    p.add_argument(
+        "--max-repeats",
+        type=int,
+        default=2,
+        metavar="N",
+        help="times a test point is flown again when the monitor refused its decay "
+        "as insufficient data (lost samples, an identification abandoned)",
+    )
     p.add_argument("--viewer", action="store_true", help="open rerun live (spawn a viewer)")
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
     p.add_argument("--summary-json", default=None, metavar="FILE",
@@ -99,6 +113,8 @@ def main(argv=None) -> int:
     fr = [float(x) for x in args.fractions.split(",") if x.strip()]
     if not fr or any(not (0 < f < 2) for f in fr):
         raise ValueError(f"--fractions {args.fractions!r}: each must lie in (0, 2)")
+    if not 0 <= args.max_repeats <= 10:
+        raise ValueError(f"--max-repeats {args.max_repeats}: allowed 0-10")
     res = flutter(wing, "statespace")
     if not res.kind == "flutter":
         raise ValueError(f"{args.config}: no flutter found below V = 20, nothing to fly towards")
@@ -200,19 +216,33 @@ def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
         for i, f in enumerate(fractions):
             speed = f * U_F
             st = StepResult(fraction=f, U_inf=speed)
-            print(f"[flight-test] step {i + 1}/{len(fractions)}: speed {speed:.2f} "
-                  f"({100 * f:.0f} % of flutter), blast", flush=True)  # fmt: skip
-            director.set_speed(speed)
-            t_fire = director.fire_blast(args.amplitude, args.tau_p)
-            director.watch(st, t_fire, args.step_s, stop_on_error=f > 1.0)
             steps.append(st)
-            print(f"[flight-test]   → {st.verdict}"
-                  f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
+            for attempt in range(args.max_repeats + 1):
+                again = f" (again: {st.repeats[-1]})" if attempt else ""
+                print(f"[flight-test] step {i + 1}/{len(fractions)}: speed {speed:.2f} "
+                      f"({100 * f:.0f} % of flutter), blast{again}", flush=True)  # fmt: skip
+                seq = director.step_seq(speed)
+                st.verdict, st.level, st.stopped = "undetermined", 0, False
+                director.set_speed(speed)
+                t_fire = director.fire_blast(args.amplitude, args.tau_p)
+                director.watch(st, t_fire, args.step_s, stop_on_error=f > 1.0)
+                print(f"[flight-test]   → {st.verdict}"
+                      f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
+                if f >= 1.0:
+                    break  # judged by its verdict; identified (or not) at the end
+                # a subcritical step's identification before the next step: a decay the
+                # monitor refused as insufficient data is flown again
+                st.sweep = director.step_result(speed, timeout=60.0, newer_than=seq) or {}
+                if st.refused is None or st.sweep.get("repeat") != "yes":
+                    break
+                st.repeats.append(st.refused)
+                print(f"[flight-test]   monitor refused the decay: {st.refused}", flush=True)
             if st.stopped or st.level >= 2:
                 break
-        for st in steps:  # the identifications come from the monitor's worker, in order; a
-            # decay cut short by the amplitude limit (above flutter, the simulator stops within
-            # the 1.5 s window) is never identified: not waited for long
+        for st in steps:  # above flutter: a decay cut short by the amplitude limit (the
+            # simulator stops within the 1.5 s window) is never identified: not waited for long
+            if st.sweep:
+                continue
             wait = 2.0 if st.stopped else 15.0
             grace = 2.0 if st.fraction > 1.0 else None
             st.sweep = director.step_result(st.U_inf, timeout=wait, stop_grace=grace) or {}

@@ -102,3 +102,30 @@ def test_a_domain_with_another_wing_on_it_is_refused(tmp_path):
     errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert len(errors) == 1 and "already has a publisher on /wing/config" in errors[0], r.stderr
     assert "[launcher] started" not in r.stdout and not (tmp_path / "t").exists()
+
+
+def test_a_refused_decay_is_flown_again_and_the_summary_says_why(tmp_path):
+    """The monitor's watchdog abandons every identification (2000 bootstrap replicates take
+    seconds of CPU, the watchdog allows 0.5 s): each subcritical test point is refused ("repeat
+    the test point"), flown again --max-repeats times, and the summary says so and why."""
+    import yaml
+
+    cfg = yaml.safe_load(open(os.path.join(ROOT, "config", "default.yaml")).read())
+    cfg["/**/flutter_monitor"]["ros__parameters"] = {"sweep_bootstrap": 2000,
+                                                     "sweep_timeout_s": 0.5}  # fmt: skip
+    path = tmp_path / "slow_monitor.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+    cmd = [CLI, "flight-test", str(path), "--run", "r", "--bags", str(tmp_path),
+           "--fractions", "0.75", "--max-repeats", "1"]  # fmt: skip
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-4000:]
+    (row,) = json.loads((tmp_path / "r.json").read_text())["steps"]
+    why = "identification abandoned after 0.5 s (worker restarted)"
+    assert row["repeats"] == [why], row  # flown twice
+    assert row["refused"] == why and row["zeta_monitor"] is None  # no verdict on it
+    assert out.count("step 1/1: speed") == 2
+    assert f"step 1 (75 % V_F) flown again (1): the monitor refused the decay: {why}" in out
+    assert f"step 1 (75 % V_F) not identified: {why}" in out
+    assert "none published (0 identified steps" in out
