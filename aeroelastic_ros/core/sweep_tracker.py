@@ -203,12 +203,13 @@ class SweepTracker:
         return self.windows[-1] if self.windows else None
 
     def _finished(self) -> list[DecayWindow]:
-        """The complete windows, taken off the open list (the short ones counted, not returned)."""
+        """The complete windows, taken off the open list (the short ones counted, not returned;
+        a window that lost samples is returned, to be refused as insufficient data)."""
         out = []
         while self.windows and self.windows[0].complete:
             w = self.windows.pop(0)
             t, _, _ = w.arrays()
-            if t.size >= 64 and t[-1] - t[0] >= self.min_decay_s:
+            if w.lost or (t.size >= 64 and t[-1] - t[0] >= self.min_decay_s):
                 self.counts["windows"] += 1
                 out.append(w)
             else:
