@@ -142,6 +142,7 @@ class OfflineMonitor:
         for w in windows:
             reason = self.core.refusal(w)
             if reason is not None:  # lost samples: as the node, refused, never identified
+                self.counts["failed_steps"] += 1
                 self.counts["reported_steps"] += 1
                 self.last_step = refused_status(w, reason, True, self.counts["reported_steps"])
                 self.last_step.pop("_log")

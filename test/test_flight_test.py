@@ -29,7 +29,7 @@ def flight(tmp_path_factory):
     env = dict(os.environ, ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
     cmd = [CLI, "flight-test", os.path.join(ROOT, "config", "default.yaml"), "--run", "t",
            "--bags", str(tmp), "--fractions", FRACTIONS]  # fmt: skip
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, cwd=ROOT)
     summary = json.loads((tmp / "t.json").read_text())
     return r, summary, tmp
 

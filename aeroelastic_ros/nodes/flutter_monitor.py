@@ -158,6 +158,7 @@ class FlutterMonitor(AeroNode):
                 self._report_refused(*args)
 
     def _report_refused(self, window, reason: str, repeat: bool) -> None:
+        self.counts["failed_steps"] += 1  # not used: refused data or identification
         self.counts["reported_steps"] += 1
         self.last_step = refused_status(window, reason, repeat, self.counts["reported_steps"])
         self.get_logger().warning(self.last_step.pop("_log"))
@@ -181,7 +182,6 @@ class FlutterMonitor(AeroNode):
 
     def _on_step_error(self, window, error) -> None:
         """On the worker's result or watchdog thread: reported by the executor's next drain."""
-        self.counts["failed_steps"] += 1
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         self._steps.append(("refused", window, reason, isinstance(error, IdentificationTimeout)))
 
