@@ -23,12 +23,14 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from .contracts import parse_config
+from .model import verdicts
+from .model.verdicts import MONITOR_STATUS, SIMULATOR_STATUS, SWEEP_STATUS
 from .nodes import qos
 from .nodes.spinner import Spinner
 
 __all__ = ["Director"]
 
-JUDGED = ("stable focus", "limit cycle", "unstable focus")
+JUDGED = verdicts.JUDGED  # the monitor's decisive verdicts (model/verdicts.py), not a copy
 
 
 def _level(value) -> int:
@@ -82,9 +84,9 @@ class Director:
             values = {kv.key: kv.value for kv in st.values}
             with self.lock:
                 self.status[task] = (_level(st.level), st.message, values, t)
-                if task == "flutter_monitor: phase space":
+                if task == MONITOR_STATUS:
                     self.judged.append((_level(st.level), values.get("verdict", ""), values))
-                elif task == "flutter_monitor: sweep" and "speed" in values:
+                elif task == SWEEP_STATUS and "speed" in values:
                     self.steps[float(values["speed"])] = values
 
     def _on_pred(self, msg):
@@ -135,7 +137,7 @@ class Director:
         for c in (self.reset, self.fire):
             if not c.wait_for_service(timeout_sec=timeout):
                 raise RuntimeError(f"service {c.srv_name} not available")
-        self._wait(lambda: "flutter_monitor: phase space" in self.status, timeout,
+        self._wait(lambda: MONITOR_STATUS in self.status, timeout,
                    "the flutter monitor's diagnostics")  # fmt: skip
 
     def set_speed(self, speed: float) -> None:
@@ -167,7 +169,7 @@ class Director:
             raise RuntimeError(f"injector refused to fire: {res.message}")
         with self.lock:
             self.judged.clear()
-            mon = self.status.get("flutter_monitor: phase space")
+            mon = self.status.get(MONITOR_STATUS)
         return mon[3] if mon else 0.0
 
     def watch(self, st, t_from: float, sim_seconds: float, stop_on_error: bool) -> None:
@@ -177,8 +179,8 @@ class Director:
         stopped_at = None
         while time.monotonic() < end_wall:
             with self.lock:
-                mon = self.status.get("flutter_monitor: phase space")
-                sim = self.status.get("simulator: integration")
+                mon = self.status.get(MONITOR_STATUS)
+                sim = self.status.get(SIMULATOR_STATUS)
                 judged = list(self.judged)
             verdicts = [j for j in judged if j[1] in JUDGED]
             if verdicts:
@@ -204,7 +206,7 @@ class Director:
         while time.monotonic() < end and self.alive():
             with self.lock:
                 hit = [v for s, v in self.steps.items() if abs(s - speed) <= 1e-6 * speed]
-                sim = self.status.get("simulator: integration")
+                sim = self.status.get(SIMULATOR_STATUS)
             if hit:
                 return hit[0]
             if stop_grace is not None and sim is not None and sim[0] >= 2:

@@ -11,10 +11,12 @@ from __future__ import annotations
 import math
 import sys
 
+from .model.verdicts import MONITOR_STATUS, SIMULATOR_STATUS
+
 __all__ = ["instrument_health", "least_damped", "summary", "summary_document"]
 
 CONSUMERS = (  # (status task, the streams it counts)
-    ("flutter_monitor: phase space", ("phase",)),
+    (MONITOR_STATUS, ("phase",)),
     ("recorder: bag", ("joint_states", "phase", "load_factor", "aero_load")),
     ("rerun_bridge: logging", ("joint_states", "phase")),
 )
@@ -42,7 +44,7 @@ def _int(values: dict, key: str) -> int | None:
 def instrument_health(director) -> dict:
     """The pacing and loss figures the nodes report, by node (None where a node said nothing)."""
     out: dict = {}
-    sim = director.snapshot("simulator: integration")
+    sim = director.snapshot(SIMULATOR_STATUS)
     if sim:
         v = sim[2]
         out["simulator"] = {k: v.get(k) for k in ("samples", "resyncs", "late_ticks_caught_up",

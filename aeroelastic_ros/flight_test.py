@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from .flight_report import instrument_health, summary, summary_document
+from .model.verdicts import UNDETERMINED
 
 DEFAULT_FRACTIONS = (0.6, 0.75, 0.85, 0.92, 0.97, 1.03)
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
@@ -31,7 +32,7 @@ NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_br
 class StepResult:
     fraction: float
     U_inf: float
-    verdict: str = "undetermined"
+    verdict: str = UNDETERMINED
     level: int = 0
     stopped: bool = False
     sweep: dict = field(default_factory=dict)  # the monitor's identification at this speed

@@ -22,8 +22,8 @@ import numpy as np
 from . import topics
 from .core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
 from .core.monitor_status import phase_status, prediction_values, sweep_status
-from .model.phase_space import LIMIT_CYCLE, UNSTABLE
 from .model.sweep import sweep_step
+from .model.verdicts import LIMIT_CYCLE, UNSTABLE
 
 __all__ = ["OfflineMonitor"]
 

@@ -15,6 +15,8 @@ import sys
 
 import pytest
 
+from aeroelastic_ros.model.verdicts import QUIET, STABLE, UNSTABLE
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CLI = os.path.join(os.path.dirname(sys.executable), "aeroelastic-ros")
 FRACTIONS = "0.75,0.85,0.92,0.97,1.03"
@@ -52,7 +54,7 @@ def test_every_subcritical_step_is_identified_as_the_eigenvalues_say(flight):
         assert s["zeta_monitor"] is not None, (s, said)
         assert abs(s["zeta_monitor"] - s["zeta_eigen"]) <= ZETA_TOL, s
         assert abs(s["omega_monitor"] / s["omega_eigen"] - 1.0) <= OMEGA_TOL, s
-        assert s["verdict"] in ("stable focus", "quiet"), s
+        assert s["verdict"] in (STABLE, QUIET), s
 
 
 def test_the_flutter_speed_is_predicted_from_the_subcritical_steps(flight):
@@ -67,7 +69,7 @@ def test_the_flutter_speed_is_predicted_from_the_subcritical_steps(flight):
 def test_past_flutter_is_flagged(flight):
     _, summary, _ = flight
     last = summary["steps"][-1]
-    assert last["fraction"] == 1.03 and (last["verdict"] == "unstable focus" or last["stopped"])
+    assert last["fraction"] == 1.03 and (last["verdict"] == UNSTABLE or last["stopped"])
 
 
 def test_the_instrument_kept_time_and_lost_nothing(flight):

@@ -30,12 +30,13 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from aeroelastic_ros.model.verdicts import LIMIT_CYCLE, MONITOR_STATUS, QUIET, STABLE, UNSTABLE
 from aeroelastic_ros.nodes import qos
 
 EXE = shutil.which("flutter_monitor") or os.path.join(
     os.path.dirname(sys.executable), "flutter_monitor"
 )
-STATUS = "flutter_monitor: phase space"
+STATUS = MONITOR_STATUS
 DT = 1e-3
 W = 50.0  # rad/s, the dominant mode
 T = 2 * math.pi / W
@@ -191,7 +192,7 @@ def test_rest_decay_growth_and_centre(feeder):
     t = _time(t0, 2.0)
     diags, est = sc.run(t, np.zeros_like(t), 1e-7, seed=1, nans=6)
     assert diags and all(d[1] == DiagnosticStatus.OK[0] for d in diags)
-    assert diags[-1][2]["verdict"] == "quiet"
+    assert diags[-1][2]["verdict"] == QUIET
     assert int(diags[-1][2]["rejected_samples"]) >= 6
     t0 = float(t[-1])
 
@@ -206,7 +207,7 @@ def test_rest_decay_growth_and_centre(feeder):
     levels = {d[1] for d in diags}
     assert levels == {DiagnosticStatus.OK[0]}, [d[3] for d in diags if d[1]]
     verdicts = [d[2]["verdict"] for d in diags]
-    assert "stable focus" in verdicts, verdicts
+    assert STABLE in verdicts, verdicts
     zetas = np.array([e[1] for e in est])
     omegas = np.array([e[2] for e in est])
     assert len(est) >= 10 and np.isfinite(zetas).all()
@@ -223,7 +224,7 @@ def test_rest_decay_growth_and_centre(feeder):
     diags, est = sc.run(t, x, 0.0005, seed=3)
     errors = [d for d in diags if d[1] == DiagnosticStatus.ERROR[0]]
     assert errors, [d[2]["verdict"] for d in diags]
-    assert all(d[2]["verdict"] == "unstable focus" for d in errors)
+    assert all(d[2]["verdict"] == UNSTABLE for d in errors)
     first = errors[0]
     delay = (first[0] - t_on) / T
     assert 0.0 < delay <= 3.0, f"growth flagged {delay:.2f} cycles after its onset"
@@ -239,7 +240,7 @@ def test_rest_decay_growth_and_centre(feeder):
     levels = [d[1] for d in diags]
     assert DiagnosticStatus.ERROR[0] not in levels
     assert DiagnosticStatus.WARN[0] in levels
-    assert diags[-1][2]["verdict"] == "limit cycle / centre"
+    assert diags[-1][2]["verdict"] == LIMIT_CYCLE
     assert all(abs(e[1]) < 0.01 for e in est[4:])
 
 
@@ -253,7 +254,7 @@ def test_old_samples_after_a_config_are_dropped(feeder):
     diags, _ = sc.run(t, np.zeros_like(t), 0.0, seed=5)
     last = diags[-1][2]
     assert int(last["dropped_old_samples"]) >= 50
-    assert last["verdict"] == "quiet"
+    assert last["verdict"] == QUIET
     assert all("nan" not in v for d in diags for v in d[2].values())
 
 

@@ -28,11 +28,12 @@ from std_srvs.srv import Trigger
 
 from aeroelastic_ros.model.config import load_wing
 from aeroelastic_ros.model.flutter import flutter
+from aeroelastic_ros.model.verdicts import MONITOR_STATUS
 from aeroelastic_ros.nodes import qos
 
 BIN = os.path.dirname(sys.executable)
 FRACTIONS = (0.5, 0.6, 0.7, 0.8, 0.9)
-STATUS = "flutter_monitor: phase space"
+STATUS = MONITOR_STATUS
 TAU_P, AMPLITUDE, DECAY_S = 5.0, 0.02, 1.5
 
 

@@ -32,6 +32,7 @@ from aeroelastic_ros.model.config import load_wing
 from aeroelastic_ros.model.loads import Blast, Gust1Cos, GustSharp
 from aeroelastic_ros.model.statespace import build
 from aeroelastic_ros.model.stepping import Stepper
+from aeroelastic_ros.model.verdicts import QUIET, STABLE
 from aeroelastic_ros.offline import fly, load_setup
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -368,7 +369,7 @@ def test_monitor_judges_the_flight_and_reports_like_the_node(tmp_path):
     assert names == {"flutter_monitor: phase space", "flutter_monitor: sweep"}
     verdicts = [s.message.split(":")[0].split(",")[0] for s in statuses
                 if s.name.endswith("phase space")]  # fmt: skip
-    assert "stable focus" in verdicts and verdicts[-1] == "quiet"  # the decay, then rest
+    assert STABLE in verdicts and verdicts[-1] == QUIET  # the decay, then rest
     assert {s.level for s in statuses} == {b"\x00"}  # OK throughout
 
 

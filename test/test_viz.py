@@ -20,6 +20,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from aeroelastic_ros.model.verdicts import LIMIT_CYCLE, QUIET, STABLE, UNSTABLE
 from aeroelastic_ros.viz import logging as vl
 from aeroelastic_ros.viz import view
 from aeroelastic_ros.viz.blueprint import make_blueprint
@@ -94,7 +95,7 @@ def synthetic_messages(n=400, dt=0.005, growth=0.08):
         )
     )
     msgs.append(("/wing/config", cfg))
-    verdicts = ["quiet", "stable focus", "limit cycle / centre", "unstable focus"]
+    verdicts = [QUIET, STABLE, LIMIT_CYCLE, UNSTABLE]
     for i in range(n):
         t = i * dt
         env = 0.02 * math.exp(growth * t)
@@ -173,10 +174,10 @@ def test_chart_maps_up_to_up_and_splits_lines_at_gaps():
 
 
 def test_verdict_colors_follow_latest_verdict():
-    c = verdict_colors([0.5, 1.5, 3.0], [1.0, 2.0], ["stable focus", "unstable focus"])
-    assert tuple(c[1]) == STATE_COLORS["stable focus"]
-    assert tuple(c[2]) == STATE_COLORS["unstable focus"]
-    assert tuple(c[0]) not in (STATE_COLORS["stable focus"], STATE_COLORS["unstable focus"])
+    c = verdict_colors([0.5, 1.5, 3.0], [1.0, 2.0], [STABLE, UNSTABLE])
+    assert tuple(c[1]) == STATE_COLORS[STABLE]
+    assert tuple(c[2]) == STATE_COLORS[UNSTABLE]
+    assert tuple(c[0]) not in (STATE_COLORS[STABLE], STATE_COLORS[UNSTABLE])
 
 
 # ---- the view functions with the real SDK ---------------------------------------------------

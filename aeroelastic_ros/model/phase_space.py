@@ -37,13 +37,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aeroelastic_ros.model.identification import hankel_svd, pencil_poles, residues
-
-QUIET = "quiet"
-UNDETERMINED = "undetermined"
-STABLE = "stable focus"
-LIMIT_CYCLE = "limit cycle / centre"
-UNSTABLE = "unstable focus"
-VERDICTS = (QUIET, UNDETERMINED, STABLE, LIMIT_CYCLE, UNSTABLE)
+from aeroelastic_ros.model.verdicts import (  # the strings, defined once
+    LIMIT_CYCLE,
+    QUIET,
+    STABLE,
+    UNDETERMINED,
+    UNSTABLE,
+    VERDICTS,
+)
 
 _TWO_PI = 2.0 * math.pi
 _CHUNK = 8192  # samples appended to the buffer at a time by the batch path

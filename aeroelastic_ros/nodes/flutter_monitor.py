@@ -30,7 +30,7 @@ from ..core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
 from ..core.monitor_status import phase_status, prediction_values, sweep_status
 from ..core.sweep_worker import SweepWorker
 from ..core.telemetry import read_string
-from ..model.phase_space import LIMIT_CYCLE, UNSTABLE
+from ..model.verdicts import LIMIT_CYCLE, UNSTABLE
 from . import qos, runner
 from .base import AeroNode
 

@@ -4,6 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..model.verdicts import (
+    LIMIT_CYCLE,
+    MONITOR_STATUS,  # noqa: F401  (re-exported: the viewers read it here)
+    QUIET,
+    STABLE,
+    UNDETERMINED,
+    UNSTABLE,
+)
+
 TIMELINE = "sim_time"
 
 
@@ -32,18 +41,17 @@ SERIES = {
 
 VERDICT = "monitor/verdict"
 MONITOR_LOG = "monitor/log"
-MONITOR_STATUS = "flutter_monitor: phase space"
 
 # DiagnosticStatus levels, and the colour of each state the verdict lane can show: the monitor's
 # verdicts (model/phase_space.py) or, when a status carries none, its level.
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 GREEN, AMBER, RED, GREY = (46, 160, 67), (230, 160, 20), (215, 40, 40), (140, 140, 140)
 STATE_COLORS = {
-    "stable focus": GREEN,
-    "limit cycle / centre": AMBER,
-    "unstable focus": RED,
-    "quiet": (80, 120, 170),
-    "undetermined": GREY,
+    STABLE: GREEN,
+    LIMIT_CYCLE: AMBER,
+    UNSTABLE: RED,
+    QUIET: (80, 120, 170),
+    UNDETERMINED: GREY,
     "OK": GREEN,
     "WARN": AMBER,
     "ERROR": RED,
