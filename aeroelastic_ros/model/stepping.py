@@ -9,9 +9,11 @@ all read off one block matrix exponential (Van Loan). The polynomial part is the
 hold (FOH), exact for the piecewise-linear blast loads; the harmonic part makes the 1-cosine gust
 exact as well. Steps are split at load breakpoints, so events need not sit on the grid.
 
-With cubic stiffness the nonlinear force −f_c(q) is a further input held first-order over the
-step and iterated to a fixed point (an implicit trapezoidal FOH): the linear part stays exact,
-the nonlinear part converges as h².
+With cubic stiffness the nonlinear force f = −f_c(q) is a further input held first-order over
+the step (an implicit trapezoidal FOH): the linear part stays exact, the nonlinear part converges
+as h². The step is x₁ = x_lin + G0n f₀ + (G1n/h)(f₁ − f₀) with f₁ = f(q₁), q₁ = x₁[ξ, α]: two
+equations in the two unknowns q₁, solved by Newton's method with the analytic Jacobian
+I − (G1n/h)[q] diag(−3 k q₁²) on Python floats (:func:`_cubic_step`), to |Δq| ≤ 1e-14 (1 + |q|).
 """
 
 from __future__ import annotations
@@ -43,6 +45,11 @@ class Discrete:
         if B_nl is not None:  # the cubic-stiffness input
             self.G0n = np.ascontiguousarray(E[:n, n + m0 : n + m])
             self.G1n = np.ascontiguousarray(E[:n, n + m + m0 :])
+            P = self.G1n / h  # x₁ = x_lin + G0n f₀ + P (f₁ − f₀)
+            self.Gn = np.ascontiguousarray(np.hstack([self.G0n - P, P]))  # · [f₀, f₁]
+            self.nl = (*self.G0n[0:2].ravel().tolist(), *P[0:2].ravel().tolist())
+            self.p_abs = float(np.abs(P[0:2]).sum())  # for the Newton error bound
+            self._f = np.zeros(4)  # [f₀, f₁] of the step being taken (scratch)
         self._harm: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def harmonic(self, om: float) -> tuple[np.ndarray, np.ndarray]:
@@ -88,6 +95,7 @@ class Stepper:
         self.tau = float(tau0)
         self.loads = LoadSet()
         self._block = None
+        self._k = _cubic_k(model)
 
     def _disc(self, length: float) -> Discrete:
         if abs(length - self.h) <= 1e-12 * self.h:
@@ -100,17 +108,7 @@ class Stepper:
         if not self.model.wing.nonlinear:
             self.x = x_lin
             return
-        f0 = self.model.cubic_force(self.x)
-        base = x_lin + d.G0n @ f0
-        x1 = base
-        for _ in range(50):  # fixed point of the trapezoidal FOH in the cubic force
-            f1 = self.model.cubic_force(x1)
-            x_new = base + d.G1n @ ((f1 - f0) / length)
-            if np.max(np.abs(x_new - x1)) <= 1e-14 * (1.0 + np.max(np.abs(x_new))):
-                x1 = x_new
-                break
-            x1 = x_new
-        self.x = x1
+        self.x = _cubic_step(d, self._k, x_lin, self.x)
 
     def add_load(self, load: Load) -> None:
         """Add a load; a gust whose τ_w differs from the model's switches the gust function,
@@ -175,16 +173,13 @@ class Stepper:
         ``Φ x`` per step (plus the block's forcing row while loads act), then the outputs row
         by row as one product each (a stacked ``matmul``: the BLAS routine a single state
         gets, not the matrix product of the whole history, whose rounding differs). What is
-        saved is Python's per-call overhead; a cubic-stiffness model steps with :meth:`advance`.
+        saved is Python's per-call overhead; a cubic-stiffness model adds the same Newton solve
+        (:func:`_cubic_step`) after each step's linear part, as :meth:`advance` does.
         """
         m = self.model
         U = np.zeros((n, 2))
-        if m.wing.nonlinear:
-            X, Y = np.empty((n, m.n)), np.empty((n, m.C.shape[0]))
-            for k in range(n):
-                X[k] = self.advance()
-                Y[k] = self.outputs()
-            return X, Y
+        cubic = m.wing.nonlinear
+        disc, kc = self.disc, self._k
         Phi, h, k = self.disc.Phi, self.h, 0
         B = np.empty((n + 1, m.n))  # B[0] = x now, B[k + 1] = x after step k
         B[0] = self.x
@@ -198,6 +193,8 @@ class Stepper:
             for x, f, out in zip(rows[:-1], F[i : i + j], rows[1:], strict=True):
                 dot(x, out)
                 out += f
+                if cubic:
+                    _cubic_step(disc, kc, out, x)
             U[k : k + j] = Ub[i + 1 : i + j + 1]  # input() after each step
             self._block[2] = i + j
             self.tau = self._tau_next = taus[i + j]
@@ -206,13 +203,20 @@ class Stepper:
         if k < n:  # no load: advance()'s plain branch, x = Φ x, τ = τ + h, u = 0
             self._block = None
             rows, tau = list(B[k:]), self.tau
-            for x, out in zip(rows[:-1], rows[1:], strict=True):
-                dot(x, out)
+            if cubic:
+                for x, out in zip(rows[:-1], rows[1:], strict=True):
+                    dot(x, out)
+                    _cubic_step(disc, kc, out, x)
+            else:
+                for x, out in zip(rows[:-1], rows[1:], strict=True):
+                    dot(x, out)
             for _ in range(n - k):
                 tau = tau + h
             self.x, self.tau = B[n].copy(), tau
         X = B[1:]
         Y = np.matmul(X[:, None, :], m.C.T)[:, 0] + np.matmul(U[:, None, :], m.D.T)[:, 0] + m.y0
+        if cubic:  # outputs()'s last term, row by row
+            Y = Y + np.matmul(m.cubic_force(X)[:, None, :], m.D_nl.T)[:, 0]
         return X, Y
 
     def save(self) -> tuple:
@@ -258,6 +262,7 @@ class Stepper:
         self.x[2:4] *= ratio
         self._block = None
         self.model = model
+        self._k = _cubic_k(model)
         self.h = self.h if h is None else float(h)
         if disc is not None and (disc.A is not model.A or abs(disc.h - self.h) > 1e-15 * self.h):
             raise ValueError("set_model: the prepared discretisation is for another model or h")
@@ -267,6 +272,49 @@ class Stepper:
         self.x[:] = 0.0
         self.loads = LoadSet()
         self._block = None
+
+
+def _cubic_k(model: StateSpace) -> tuple[float, float]:
+    """k of f = −k q³ (the cubic force per unit q³): (β_ξ (ω̄/V)², β_α / V²)."""
+    if not model.wing.nonlinear:
+        return 0.0, 0.0
+    ka, kb = (-model.cubic_force(np.ones(2))).tolist()
+    return ka, kb
+
+
+def _cubic_step(d: Discrete, k: tuple[float, float], y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The cubic force's part of one step, in place on y = x_lin (the exact linear step from x).
+
+    Solves q₁ = b + P (f(q₁) − f₀) for q₁ = (ξ, α) after the step, b = x_lin[q] + G0n[q] f₀,
+    P = G1n[q] / h, f(q) = −k q³, by Newton with the analytic Jacobian J = I + 3 P diag(k q₁²)
+    (2×2, Cramer's rule), from q₁ = b; then y += [G0n − G1n/h, G1n/h] · [f₀, f₁]. Pure Python
+    floats: a few µs, against some 20 µs for the numpy fixed point it replaces."""
+    ka, kb = k
+    a00, a01, a10, a11, p00, p01, p10, p11 = d.nl
+    xa, xb = x[0].item(), x[1].item()
+    f0a, f0b = -ka * xa * xa * xa, -kb * xb * xb * xb
+    ba = y[0].item() + a00 * f0a + a01 * f0b
+    bb = y[1].item() + a10 * f0a + a11 * f0b
+    qa, qb = ba, bb
+    c = 6.0 * d.p_abs * (abs(ka) + abs(kb))  # |r''| ≤ c max|q|: the Newton error bound's constant
+    for _ in range(50):
+        fa, fb = -ka * qa * qa * qa - f0a, -kb * qb * qb * qb - f0b  # f(q) − f₀
+        ra = qa - ba - p00 * fa - p01 * fb
+        rb = qb - bb - p10 * fa - p11 * fb
+        da, db = 3.0 * ka * qa * qa, 3.0 * kb * qb * qb  # −∂f/∂q
+        j00, j01, j10, j11 = 1.0 + p00 * da, p01 * db, p10 * da, 1.0 + p11 * db
+        det = j00 * j11 - j01 * j10
+        sa, sb = (ra * j11 - j01 * rb) / det, (j00 * rb - j10 * ra) / det
+        qa, qb = qa - sa, qb - sb
+        s, q = abs(sa) + abs(sb), abs(qa) + abs(qb)
+        # error left after this step ≲ ‖J⁻¹‖ ½|r''| s² (Kantorovich; ‖J⁻¹‖ ≤ 2 here): stop below
+        # the tolerance, or when the step itself is (rounding level)
+        if c * (q + s) * s * s <= 1e-14 * (1.0 + q) or s <= 1e-14 * (1.0 + q):
+            break
+    v = d._f
+    v[0], v[1], v[2], v[3] = f0a, f0b, -ka * qa * qa * qa, -kb * qb * qb * qb
+    y += d.Gn.dot(v)
+    return y
 
 
 def _discrete(model: StateSpace, h: float) -> Discrete:
