@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from .contracts import parse_config
 from .model import verdicts
-from .model.verdicts import MONITOR_STATUS, SIMULATOR_STATUS, SWEEP_STATUS
+from .model.verdicts import LIMIT_CYCLE, MONITOR_STATUS, SIMULATOR_STATUS, SWEEP_STATUS
 from .nodes import qos
 from .nodes.spinner import Spinner
 
@@ -49,7 +49,7 @@ class Director:
         self.lock = threading.Lock()
         self.config = None
         self.status: dict[str, tuple[int, str, dict, float]] = {}  # task -> (level, msg, values, t)
-        self.judged: list = []  # (level, verdict, values) of the monitor since the last pulse
+        self.judged: list = []  # (level, verdict, values, t) of the monitor since the last pulse
         self.steps: dict[float, dict] = {}  # speed -> the monitor's sweep status at that speed
         self.prediction = None
         n.create_subscription(String, qos.CONFIG, self._on_config, qos.LATCHED)
@@ -85,7 +85,7 @@ class Director:
             with self.lock:
                 self.status[task] = (_level(st.level), st.message, values, t)
                 if task == MONITOR_STATUS:
-                    self.judged.append((_level(st.level), values.get("verdict", ""), values))
+                    self.judged.append((_level(st.level), values.get("verdict", ""), values, t))
                 elif task == SWEEP_STATUS and "speed" in values:
                     self.steps[float(values["speed"])] = values
 
@@ -172,9 +172,15 @@ class Director:
             mon = self.status.get(MONITOR_STATUS)
         return mon[3] if mon else 0.0
 
-    def watch(self, st, t_from: float, sim_seconds: float, stop_on_error: bool) -> None:
+    def watch(self, st, t_from: float, sim_seconds: float, stop_on_error: bool,
+              lco: bool = False) -> None:  # fmt: skip
         """Until the monitor has judged ``sim_seconds`` after ``t_from`` (its diagnostics carry
-        the sim time they refer to), the simulator stopped, or growth was flagged."""
+        the sim time they refer to), the simulator stopped, or growth was flagged.
+
+        ``lco`` (a wing with cubic stiffness past flutter): growth is watched through, as the
+        cubic term may bound it, and the step ends once the monitor has judged a limit cycle
+        whose amplitude has settled (:meth:`lco_settled`); ``st.lco`` then holds its amplitude
+        and frequency as the monitor published them."""
         end_wall = time.monotonic() + 10.0 * sim_seconds + 30.0
         stopped_at = None
         while time.monotonic() < end_wall:
@@ -185,9 +191,16 @@ class Director:
             verdicts = [j for j in judged if j[1] in JUDGED]
             if verdicts:
                 st.verdict, st.level = verdicts[-1][1], max(j[0] for j in verdicts)
+                if lco:  # the level of what it settled into, not of the growth before
+                    st.level = verdicts[-1][0]
             elif mon is not None:
                 st.verdict = mon[2].get("verdict", st.verdict)
-            if stop_on_error and st.level >= 2:
+            if lco:
+                settled = self.lco_settled(judged)
+                if settled is not None:
+                    st.lco = settled
+                    return
+            elif stop_on_error and st.level >= 2:
                 return
             if sim is not None and sim[0] >= 2 and not st.stopped:
                 st.stopped, stopped_at = True, time.monotonic()
@@ -198,6 +211,27 @@ class Director:
             if not self.alive():
                 raise RuntimeError("a node exited during the flight")
             time.sleep(0.05)
+
+    LCO_SETTLE_REL = 0.005  # a limit cycle is judged once its amplitude changes less than this
+    LCO_STATUSES = 3  # over this many successive limit-cycle statuses
+
+    @classmethod
+    def lco_settled(cls, judged: list) -> dict | None:
+        """The monitor's limit cycle (amplitude of ξ, frequency, sim time) once its last
+        ``LCO_STATUSES`` statuses since the pulse all say limit cycle with amplitudes within
+        ``LCO_SETTLE_REL`` of the last; else None."""
+        tail = judged[-cls.LCO_STATUSES :]
+        if len(tail) < cls.LCO_STATUSES or any(j[1] != LIMIT_CYCLE for j in tail):
+            return None
+        try:
+            amps = [float(j[2]["lco_amplitude"]) for j in tail]
+            w = float(tail[-1][2]["lco_frequency_rad_s"])
+        except (KeyError, ValueError):
+            return None
+        a = amps[-1]
+        if not (a > 0 and all(abs(x / a - 1.0) <= cls.LCO_SETTLE_REL for x in amps)):
+            return None
+        return {"amplitude": a, "omega_rad_s": w, "t": tail[-1][3], "statuses": len(judged)}
 
     def step_result(self, speed: float, timeout: float, stop_grace: float | None = None):
         """The monitor's identification at ``speed`` (a dict; waiting up to ``timeout`` s, and no

@@ -13,7 +13,7 @@ import sys
 
 from .model.verdicts import MONITOR_STATUS, SIMULATOR_STATUS
 
-__all__ = ["instrument_health", "least_damped", "summary", "summary_document"]
+__all__ = ["instrument_health", "lco_columns", "least_damped", "summary", "summary_document"]
 
 CONSUMERS = (  # (status task, the streams it counts)
     (MONITOR_STATUS, ("phase",)),
@@ -73,12 +73,44 @@ def summary_document(steps, U_F, unit, res, wing, health=None) -> dict:
         rows.append({"fraction": st.fraction, "speed": st.U_inf, "zeta_monitor": z_m,
                      "zeta_eigen": z_e, "omega_monitor": w_m, "omega_eigen": w_e,
                      "verdict": st.verdict, "stopped": st.stopped,
-                     "predicted": st.predicted()})  # fmt: skip
+                     "predicted": st.predicted(), **lco_columns(st)})  # fmt: skip
     below = [r["predicted"] for r in rows if r["fraction"] < 1.0 and r["predicted"]]
     return {
         "unit": unit, "computed_flutter_speed": U_F, "k_F": res.k_F, "steps": rows,
         "prediction": below[-1] if below else None, "health": health,
     }  # fmt: skip
+
+
+def lco_columns(st) -> dict:
+    """A step's limit cycle: the monitor's amplitude of ξ and frequency beside the model's
+    settled ones (``model.lco.settled_lco``) and their relative difference; {} if neither."""
+    mon, mod = getattr(st, "lco", None), getattr(st, "model_lco", None)
+    if mon is None and mod is None:
+        return {}
+    a_m = mon["amplitude"] if mon else None
+    a_b = mod.amplitude_xi if mod is not None and mod.settled else None
+    return {
+        "lco_amplitude_monitor": a_m, "lco_omega_monitor": mon["omega_rad_s"] if mon else None,
+        "lco_amplitude_model": a_b,
+        "lco_omega_model": mod.omega_rad_s if mod is not None and mod.settled else None,
+        "lco_amplitude_error": a_m / a_b - 1.0 if a_m is not None and a_b else None,
+    }  # fmt: skip
+
+
+def _lco_line(st, unit: str) -> str | None:
+    c = lco_columns(st)
+    if not c:
+        return None
+    a_m, a_b, err = c["lco_amplitude_monitor"], c["lco_amplitude_model"], c["lco_amplitude_error"]
+    b = st.model_lco.semichord_m if st.model_lco is not None else math.nan
+    mon = (f"amplitude ξ = {a_m:.5f} (h = {100 * a_m * b:.2f} cm) at "
+           f"{c['lco_omega_monitor']:.2f} rad/s" if a_m is not None
+           else "not judged settled by the monitor")  # fmt: skip
+    mod = (f"{a_b:.5f} at {c['lco_omega_model']:.2f} rad/s" if a_b is not None
+           else "not settled")  # fmt: skip
+    off = f", {100 * err:+.2f} %" if err is not None else ""
+    return (f"limit cycle at {st.U_inf:.2f} {unit}: monitor {mon}; model settled amplitude "
+            f"{mod}{off}")  # fmt: skip
 
 
 def _fmt(x, spec="+.4f"):
@@ -98,6 +130,10 @@ def summary(steps, U_F, unit, res, wing, health=None) -> None:
               f"{st.verdict}{' + amplitude limit' if st.stopped else ''}")  # fmt: skip
     print("(ζ: damping ratio, negative = growing; ω in rad/s; monitor = the least-damped mode it "
           "identified from the free decay; eigen = the least-damped root of A)")  # fmt: skip
+    for st in steps:
+        line = _lco_line(st, unit)
+        if line:
+            print(line)
     below = [st.predicted() for st in steps if st.fraction < 1.0 and st.predicted()]
     if below:
         p, lo, hi = below[-1]

@@ -25,6 +25,11 @@ from .flight_report import instrument_health, summary, summary_document
 from .model.verdicts import UNDETERMINED
 
 DEFAULT_FRACTIONS = (0.6, 0.75, 0.85, 0.92, 0.97, 1.03)
+LADDERS = {  # --ladder: named speed ladders (fractions of the computed flutter speed)
+    "flutter": DEFAULT_FRACTIONS,  # towards flutter, stopping at the first growth
+    "lco": (0.75, 0.85, 0.92, 1.03, 1.06),  # a cubic wing: three subcritical, two limit cycles
+}
+LCO_STEP_S = 10.0  # sim seconds a limit-cycle step may take to settle (--ladder lco's --step-s)
 NODES = ("simulator", "pulse_injector", "flutter_monitor", "recorder", "rerun_bridge")
 
 
@@ -36,6 +41,8 @@ class StepResult:
     level: int = 0
     stopped: bool = False
     sweep: dict = field(default_factory=dict)  # the monitor's identification at this speed
+    lco: dict | None = None  # the limit cycle the monitor judged: amplitude of ξ, ω (rad/s)
+    model_lco: object = None  # the model's settled limit cycle (model.lco.LCO) at this speed
 
     def mode(self) -> tuple[float | None, float | None]:
         """(ζ, ω rad/s) of the least-damped mode the monitor identified, or Nones."""
@@ -63,9 +70,17 @@ def _parse(argv):
     p.add_argument("config", nargs="?", default="config/default.yaml")
     p.add_argument("--run", default=None, help="run name (default: flight-<UTC time>)")
     p.add_argument("--bags", default="bags", help="folder for the bag and the .rrd")
-    p.add_argument("--fractions", default=",".join(str(f) for f in DEFAULT_FRACTIONS),
-                   help="speed steps as fractions of the computed flutter speed")  # fmt: skip
-    p.add_argument("--step-s", type=float, default=2.0, help="sim seconds watched per step")
+    p.add_argument("--fractions", default=None,
+                   help="speed steps as fractions of the computed flutter speed (default: the "
+                        "ladder's)")  # fmt: skip
+    p.add_argument("--ladder", choices=sorted(LADDERS), default="flutter",
+                   help="flutter: " + ",".join(map(str, LADDERS["flutter"])) + " (stops at "
+                        "growth); lco: " + ",".join(map(str, LADDERS["lco"])) + " for a wing "
+                        "with cubic stiffness, each step past flutter watched until the "
+                        "monitor judges a settled limit cycle")  # fmt: skip
+    p.add_argument("--step-s", type=float, default=None,
+                   help=f"sim seconds watched per step (default 2; {LCO_STEP_S:g} with "
+                        "--ladder lco)")  # fmt: skip
     p.add_argument("--rate-factor", type=float, default=1.0, help="sim seconds per wall second")
     p.add_argument("--amplitude", type=float, default=0.02, help="blast ℘_m at each step")
     p.add_argument("--tau-p", type=float, default=5.0, help="blast τ_p at each step")
@@ -73,7 +88,12 @@ def _parse(argv):
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
     p.add_argument("--summary-json", default=None, metavar="FILE",
                    help="also write the summary as JSON (default bags/<run>.json)")  # fmt: skip
-    return p.parse_args(argv)
+    a = p.parse_args(argv)
+    if a.fractions is None:
+        a.fractions = ",".join(str(f) for f in LADDERS[a.ladder])
+    if a.step_s is None:
+        a.step_s = LCO_STEP_S if a.ladder == "lco" else 2.0
+    return a
 
 
 def _signals(stop: threading.Event) -> dict:
@@ -103,6 +123,9 @@ def main(argv=None) -> int:
     res = flutter(wing, "statespace")
     if not res.kind == "flutter":
         raise ValueError(f"{args.config}: no flutter found below V = 20, nothing to fly towards")
+    if args.ladder == "lco" and not wing.nonlinear:
+        raise ValueError(f"--ladder lco: {args.config} has no cubic stiffness (cubic_pitch, "
+                         "cubic_plunge): a linear wing has no limit cycle")  # fmt: skip
     run = args.run or "flight-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     os.makedirs(args.bags, exist_ok=True)
     bag, rrd = os.path.join(args.bags, run), os.path.join(args.bags, run + ".rrd")
@@ -171,6 +194,7 @@ def main(argv=None) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+    _model_lcos(steps, wing, res, args)
     summary(steps, U_F, unit, res, wing, health)
     doc = summary_document(steps, U_F, unit, res, wing, health)
     doc.update(run=run, rc=rc, bag=bag, rrd=None if args.viewer else rrd)
@@ -184,6 +208,19 @@ def main(argv=None) -> int:
         if not ok and rc == 0:
             rc = 1
     return rc
+
+
+def _model_lcos(steps, wing, res, args) -> None:
+    """The model's settled limit cycle (batch integration of the same wing after the same
+    blast) at each step past flutter of a wing with cubic stiffness."""
+    if not wing.nonlinear:
+        return
+    from .model.lco import settled_lco
+
+    for st in steps:
+        if st.fraction > 1.0:
+            st.model_lco = settled_lco(wing.at_speed(st.fraction * res.V_F),
+                                       amplitude=args.amplitude, tau_p=args.tau_p)  # fmt: skip
 
 
 def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
@@ -205,15 +242,21 @@ def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
                   f"({100 * f:.0f} % of flutter), blast", flush=True)  # fmt: skip
             director.set_speed(speed)
             t_fire = director.fire_blast(args.amplitude, args.tau_p)
-            director.watch(st, t_fire, args.step_s, stop_on_error=f > 1.0)
+            lco = wing.nonlinear and f > 1.0  # growth may end in a limit cycle: watched through
+            director.watch(st, t_fire, args.step_s, stop_on_error=f > 1.0, lco=lco)
             steps.append(st)
-            print(f"[flight-test]   → {st.verdict}"
+            said = (f"  (amplitude ξ {st.lco['amplitude']:.5g} at {st.lco['omega_rad_s']:.4g} "
+                    "rad/s)" if st.lco else "")  # fmt: skip
+            print(f"[flight-test]   → {st.verdict}{said}"
                   f"{'  (amplitude limit)' if st.stopped else ''}", flush=True)  # fmt: skip
             if st.stopped or st.level >= 2:
                 break
         for st in steps:  # the identifications come from the monitor's worker, in order; a
             # decay cut short by the amplitude limit (above flutter, the simulator stops within
-            # the 1.5 s window) is never identified: not waited for long
+            # the 1.5 s window) is never identified: not waited for long. A cubic wing past
+            # flutter has no linear free decay to identify: its step is the limit cycle
+            if wing.nonlinear and st.fraction > 1.0:
+                continue
             wait = 2.0 if st.stopped else 15.0
             grace = 2.0 if st.fraction > 1.0 else None
             st.sweep = director.step_result(st.U_inf, timeout=wait, stop_grace=grace) or {}

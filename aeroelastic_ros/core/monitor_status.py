@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from ..model.verdicts import LIMIT_CYCLE
+
 __all__ = ["phase_status", "prediction_values", "sweep_status"]
 
 
@@ -21,6 +23,9 @@ def phase_status(state: dict, extra: dict, level: str) -> tuple[str, str, dict]:
         msg += f": zeta = {z:.4f} +/- {se:.4f}"
     if math.isfinite(w):
         msg += f", omega = {w:.4g} rad/s"
+    lco = state["verdict"] == LIMIT_CYCLE  # its amplitude and frequency, by name (issue 20)
+    if lco:
+        msg += f", amplitude xi = {_num(state['amplitude'], '.5g')}"
     msg += f", {state['cycles']} cycles"
     values = {
         "verdict": state["verdict"],
@@ -31,6 +36,8 @@ def phase_status(state: dict, extra: dict, level: str) -> tuple[str, str, dict]:
         "cycles": str(state["cycles"]),
         "verdict_stamp": _num(state["verdict_time"], ".9g"),
         "samples": str(state["samples"]),
+        "lco_amplitude": _num(state["amplitude"]) if lco else "n/a",
+        "lco_frequency_rad_s": _num(w) if lco else "n/a",
     }
     values.update({k: str(v) for k, v in extra.items()})
     return level, msg, values
