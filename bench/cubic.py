@@ -4,8 +4,9 @@
   of sim time at 1 kHz with six blasts (one every 10 s from 5 s), into a bag folder, at 100 m/s
   (below flutter) and 145 m/s (in its limit cycle): the real-time factor;
 * baseline: the same flight of the linear wing (``cubic_pitch: 0``) at 100 m/s in the same
-  process, interleaved, best of ``repeat`` (past flutter the linear wing grows to the amplitude
-  limit and stops, so it is no baseline there); the ratio linear / cubic is the result.
+  process, interleaved, best of ``repeat``, after a discarded warm-up flight (past flutter the
+  linear wing grows to the amplitude limit and stops, so it is no baseline there); the ratio
+  linear / cubic is the result.
 
 Writes ``bench/results/cubic.json`` (``cubic_smoke.json`` with ``--smoke``).
 """
@@ -49,13 +50,14 @@ def flight(tmp: Path, speed: float, cubic: float, duration_s: float, i: str) -> 
             "real_time_factor": r.sim_s / r.wall_s}  # fmt: skip
 
 
-def run(smoke: bool, repeat: int = 2) -> dict:
+def run(smoke: bool, repeat: int = 3) -> dict:
     duration = 5.0 if smoke else 60.0
     repeat = 1 if smoke else repeat
     out: dict = {"duration_s": duration, "cubic_pitch": CUBIC, "repeat": repeat,
                  "load_before": os.getloadavg()}  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="bench_cubic_") as d:
         tmp = Path(d)
+        flight(tmp, SPEEDS[-1], CUBIC, 1.0, "warm-up")  # imports, caches: paid by neither
         for speed in SPEEDS:
             runs: dict = {"linear": [], "cubic": []}
             for i in range(repeat):  # interleaved: both see the same machine
@@ -85,7 +87,7 @@ def table(res: dict) -> list[str]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m bench.cubic", description=__doc__.split("\n")[0])
     p.add_argument("--smoke", action="store_true")
-    p.add_argument("--repeat", type=int, default=2)
+    p.add_argument("--repeat", type=int, default=3)
     a = p.parse_args(argv)
     res = run(a.smoke, a.repeat)
     name = "cubic_smoke" if a.smoke else "cubic"

@@ -290,11 +290,15 @@ def _cubic_step(d: Discrete, k: tuple[float, float], y: np.ndarray, x: np.ndarra
     (2×2, Cramer's rule), from q₁ = b; then y += [G0n − G1n/h, G1n/h] · [f₀, f₁]. Pure Python
     floats: a few µs, against some 20 µs for the numpy fixed point it replaces."""
     ka, kb = k
+    if ka == 0.0:  # cubic pitch only: f_ξ ≡ 0, one scalar equation in α₁
+        return _cubic_one(d, kb, y, x, 1)
+    if kb == 0.0:  # cubic plunge only
+        return _cubic_one(d, ka, y, x, 0)
     a00, a01, a10, a11, p00, p01, p10, p11 = d.nl
-    xa, xb = x[0].item(), x[1].item()
+    xa, xb = x.item(0), x.item(1)
     f0a, f0b = -ka * xa * xa * xa, -kb * xb * xb * xb
-    ba = y[0].item() + a00 * f0a + a01 * f0b
-    bb = y[1].item() + a10 * f0a + a11 * f0b
+    ba = y.item(0) + a00 * f0a + a01 * f0b
+    bb = y.item(1) + a10 * f0a + a11 * f0b
     qa, qb = ba, bb
     c = 6.0 * d.p_abs * (abs(ka) + abs(kb))  # |r''| ≤ c max|q|: the Newton error bound's constant
     for _ in range(50):
@@ -313,6 +317,31 @@ def _cubic_step(d: Discrete, k: tuple[float, float], y: np.ndarray, x: np.ndarra
             break
     v = d._f
     v[0], v[1], v[2], v[3] = f0a, f0b, -ka * qa * qa * qa, -kb * qb * qb * qb
+    y += d.Gn.dot(v)
+    return y
+
+
+def _cubic_one(d: Discrete, k: float, y: np.ndarray, x: np.ndarray, i: int) -> np.ndarray:
+    """:func:`_cubic_step` with one cubic coordinate q_i (the other's force is 0): Newton on
+    r(q) = q − b_i − P_ii (f(q) − f₀), r' = 1 + 3 P_ii k q², from q = b_i; the same stop."""
+    a, p = d.nl[3 * i], d.nl[4 + 3 * i]  # G0n[i, i], P[i, i]: the columns of the force on q_i
+    xi = x.item(i)
+    f0 = -k * xi * xi * xi
+    b = y.item(i) + a * f0
+    q = b
+    c = 6.0 * d.p_abs * abs(k)
+    for _ in range(50):
+        qq = q * q
+        step = (q - b - p * (-k * qq * q - f0)) / (1.0 + 3.0 * p * k * qq)
+        q -= step
+        s, m = abs(step), abs(q)
+        if c * (m + s) * s * s <= 1e-14 * (1.0 + m) or s <= 1e-14 * (1.0 + m):
+            break
+    v = d._f
+    if i == 1:
+        v[0], v[1], v[2], v[3] = 0.0, f0, 0.0, -k * q * q * q
+    else:
+        v[0], v[1], v[2], v[3] = f0, 0.0, -k * q * q * q, 0.0
     y += d.Gn.dot(v)
     return y
 
