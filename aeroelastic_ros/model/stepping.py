@@ -9,9 +9,11 @@ all read off one block matrix exponential (Van Loan). The polynomial part is the
 hold (FOH), exact for the piecewise-linear blast loads; the harmonic part makes the 1-cosine gust
 exact as well. Steps are split at load breakpoints, so events need not sit on the grid.
 
-With cubic stiffness the nonlinear force −f_c(q) is a further input held first-order over the
-step and iterated to a fixed point (an implicit trapezoidal FOH): the linear part stays exact,
-the nonlinear part converges as h².
+With cubic stiffness the nonlinear force f = −f_c(q) is a further input held first-order over
+the step (an implicit trapezoidal FOH): the linear part stays exact, the nonlinear part converges
+as h². The step is x₁ = x_lin + G0n f₀ + (G1n/h)(f₁ − f₀) with f₁ = f(q₁), q₁ = x₁[ξ, α]: two
+equations in the two unknowns q₁, solved by Newton's method with the analytic Jacobian
+I − (G1n/h)[q] diag(−3 k q₁²) on Python floats (:func:`_cubic_step`), to |Δq| ≤ 1e-14 (1 + |q|).
 """
 
 from __future__ import annotations
@@ -43,6 +45,11 @@ class Discrete:
         if B_nl is not None:  # the cubic-stiffness input
             self.G0n = np.ascontiguousarray(E[:n, n + m0 : n + m])
             self.G1n = np.ascontiguousarray(E[:n, n + m + m0 :])
+            P = self.G1n / h  # x₁ = x_lin + G0n f₀ + P (f₁ − f₀)
+            self.Gn = np.ascontiguousarray(np.hstack([self.G0n - P, P]))  # · [f₀, f₁]
+            self.nl = (*self.G0n[0:2].ravel().tolist(), *P[0:2].ravel().tolist())
+            self.p_abs = float(np.abs(P[0:2]).sum())  # for the Newton error bound
+            self._f = np.zeros(4)  # [f₀, f₁] of the step being taken (scratch)
         self._harm: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def harmonic(self, om: float) -> tuple[np.ndarray, np.ndarray]:
@@ -88,6 +95,7 @@ class Stepper:
         self.tau = float(tau0)
         self.loads = LoadSet()
         self._block = None
+        self._k = _cubic_k(model)
 
     def _disc(self, length: float) -> Discrete:
         if abs(length - self.h) <= 1e-12 * self.h:
@@ -100,17 +108,7 @@ class Stepper:
         if not self.model.wing.nonlinear:
             self.x = x_lin
             return
-        f0 = self.model.cubic_force(self.x)
-        base = x_lin + d.G0n @ f0
-        x1 = base
-        for _ in range(50):  # fixed point of the trapezoidal FOH in the cubic force
-            f1 = self.model.cubic_force(x1)
-            x_new = base + d.G1n @ ((f1 - f0) / length)
-            if np.max(np.abs(x_new - x1)) <= 1e-14 * (1.0 + np.max(np.abs(x_new))):
-                x1 = x_new
-                break
-            x1 = x_new
-        self.x = x1
+        self.x = _cubic_step(d, self._k, x_lin, self.x)
 
     def add_load(self, load: Load) -> None:
         """Add a load; a gust whose τ_w differs from the model's switches the gust function,
@@ -190,17 +188,13 @@ class Stepper:
         ``Φ x`` per step (plus the block's forcing row while loads act), then the outputs row
         by row as one product each (a stacked ``matmul``: the BLAS routine a single state
         gets, not the matrix product of the whole history, whose rounding differs). What is
-        saved is Python's per-call overhead; a cubic-stiffness model steps with :meth:`advance`.
+        saved is Python's per-call overhead; a cubic-stiffness model adds the same Newton solve
+        (:func:`_cubic_step`) after each step's linear part, as :meth:`advance` does.
         """
         m = self.model
         U = np.zeros((n, 2))
-        if m.wing.nonlinear:
-            X, Y = np.empty((n, m.n)), np.empty((n, m.C.shape[0]))
-            for k in range(n):
-                X[k] = self.advance(extra=None if extra is None else extra[k])
-                u = self.input() if u_extra is None else self.input() + u_extra[k]
-                Y[k] = self.model.outputs(self.x, u)
-            return X, Y
+        cubic = m.wing.nonlinear
+        disc, kc = self.disc, self._k
         Phi, h, k = self.disc.Phi, self.h, 0
         B = np.empty((n + 1, m.n))  # B[0] = x now, B[k + 1] = x after step k
         B[0] = self.x
@@ -215,11 +209,15 @@ class Stepper:
                 for x, f, out in zip(rows[:-1], F[i : i + j], rows[1:], strict=True):
                     dot(x, out)
                     out += f
-            else:  # advance(extra=e): x = Φ x + (F[i] + e)
+                    if cubic:
+                        _cubic_step(disc, kc, out, x)
+            else:  # advance(extra=e): x = Φ x + (F[i] + e), then the cubic part
                 for x, f, e, out in zip(rows[:-1], F[i : i + j], extra[k : k + j], rows[1:],
                                         strict=True):  # fmt: skip
                     dot(x, out)
                     out += f + e
+                    if cubic:
+                        _cubic_step(disc, kc, out, x)
             U[k : k + j] = Ub[i + 1 : i + j + 1]  # input() after each step
             self._block[2] = i + j
             self.tau = self._tau_next = taus[i + j]
@@ -231,10 +229,14 @@ class Stepper:
             if extra is None:
                 for x, out in zip(rows[:-1], rows[1:], strict=True):
                     dot(x, out)
-            else:  # advance(extra=e): x = Φ x + e
+                    if cubic:
+                        _cubic_step(disc, kc, out, x)
+            else:  # advance(extra=e): x = Φ x + e, then the cubic part
                 for x, e, out in zip(rows[:-1], extra[k:], rows[1:], strict=True):
                     dot(x, out)
                     out += e
+                    if cubic:
+                        _cubic_step(disc, kc, out, x)
             for _ in range(n - k):
                 tau = tau + h
             self.x, self.tau = B[n].copy(), tau
@@ -242,6 +244,8 @@ class Stepper:
         if u_extra is not None:
             U += u_extra
         Y = np.matmul(X[:, None, :], m.C.T)[:, 0] + np.matmul(U[:, None, :], m.D.T)[:, 0] + m.y0
+        if cubic:  # outputs()'s last term, row by row
+            Y = Y + np.matmul(m.cubic_force(X)[:, None, :], m.D_nl.T)[:, 0]
         return X, Y
 
     def save(self) -> tuple:
@@ -287,6 +291,7 @@ class Stepper:
         self.x[2:4] *= ratio
         self._block = None
         self.model = model
+        self._k = _cubic_k(model)
         self.h = self.h if h is None else float(h)
         if disc is not None and (disc.A is not model.A or abs(disc.h - self.h) > 1e-15 * self.h):
             raise ValueError("set_model: the prepared discretisation is for another model or h")
@@ -296,6 +301,78 @@ class Stepper:
         self.x[:] = 0.0
         self.loads = LoadSet()
         self._block = None
+
+
+def _cubic_k(model: StateSpace) -> tuple[float, float]:
+    """k of f = −k q³ (the cubic force per unit q³): (β_ξ (ω̄/V)², β_α / V²)."""
+    if not model.wing.nonlinear:
+        return 0.0, 0.0
+    ka, kb = (-model.cubic_force(np.ones(2))).tolist()
+    return ka, kb
+
+
+def _cubic_step(d: Discrete, k: tuple[float, float], y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The cubic force's part of one step, in place on y = x_lin (the exact linear step from x).
+
+    Solves q₁ = b + P (f(q₁) − f₀) for q₁ = (ξ, α) after the step, b = x_lin[q] + G0n[q] f₀,
+    P = G1n[q] / h, f(q) = −k q³, by Newton with the analytic Jacobian J = I + 3 P diag(k q₁²)
+    (2×2, Cramer's rule), from q₁ = b; then y += [G0n − G1n/h, G1n/h] · [f₀, f₁]. Pure Python
+    floats: a few µs, against some 20 µs for the numpy fixed point it replaces."""
+    ka, kb = k
+    if ka == 0.0:  # cubic pitch only: f_ξ ≡ 0, one scalar equation in α₁
+        return _cubic_one(d, kb, y, x, 1)
+    if kb == 0.0:  # cubic plunge only
+        return _cubic_one(d, ka, y, x, 0)
+    a00, a01, a10, a11, p00, p01, p10, p11 = d.nl
+    xa, xb = x.item(0), x.item(1)
+    f0a, f0b = -ka * xa * xa * xa, -kb * xb * xb * xb
+    ba = y.item(0) + a00 * f0a + a01 * f0b
+    bb = y.item(1) + a10 * f0a + a11 * f0b
+    qa, qb = ba, bb
+    c = 6.0 * d.p_abs * (abs(ka) + abs(kb))  # |r''| ≤ c max|q|: the Newton error bound's constant
+    for _ in range(50):
+        fa, fb = -ka * qa * qa * qa - f0a, -kb * qb * qb * qb - f0b  # f(q) − f₀
+        ra = qa - ba - p00 * fa - p01 * fb
+        rb = qb - bb - p10 * fa - p11 * fb
+        da, db = 3.0 * ka * qa * qa, 3.0 * kb * qb * qb  # −∂f/∂q
+        j00, j01, j10, j11 = 1.0 + p00 * da, p01 * db, p10 * da, 1.0 + p11 * db
+        det = j00 * j11 - j01 * j10
+        sa, sb = (ra * j11 - j01 * rb) / det, (j00 * rb - j10 * ra) / det
+        qa, qb = qa - sa, qb - sb
+        s, q = abs(sa) + abs(sb), abs(qa) + abs(qb)
+        # error left after this step ≲ ‖J⁻¹‖ ½|r''| s² (Kantorovich; ‖J⁻¹‖ ≤ 2 here): stop below
+        # the tolerance, or when the step itself is (rounding level)
+        if c * (q + s) * s * s <= 1e-14 * (1.0 + q) or s <= 1e-14 * (1.0 + q):
+            break
+    v = d._f
+    v[0], v[1], v[2], v[3] = f0a, f0b, -ka * qa * qa * qa, -kb * qb * qb * qb
+    y += d.Gn.dot(v)
+    return y
+
+
+def _cubic_one(d: Discrete, k: float, y: np.ndarray, x: np.ndarray, i: int) -> np.ndarray:
+    """:func:`_cubic_step` with one cubic coordinate q_i (the other's force is 0): Newton on
+    r(q) = q − b_i − P_ii (f(q) − f₀), r' = 1 + 3 P_ii k q², from q = b_i; the same stop."""
+    a, p = d.nl[3 * i], d.nl[4 + 3 * i]  # G0n[i, i], P[i, i]: the columns of the force on q_i
+    xi = x.item(i)
+    f0 = -k * xi * xi * xi
+    b = y.item(i) + a * f0
+    q = b
+    c = 6.0 * d.p_abs * abs(k)
+    for _ in range(50):
+        qq = q * q
+        step = (q - b - p * (-k * qq * q - f0)) / (1.0 + 3.0 * p * k * qq)
+        q -= step
+        s, m = abs(step), abs(q)
+        if c * (m + s) * s * s <= 1e-14 * (1.0 + m) or s <= 1e-14 * (1.0 + m):
+            break
+    v = d._f
+    if i == 1:
+        v[0], v[1], v[2], v[3] = 0.0, f0, 0.0, -k * q * q * q
+    else:
+        v[0], v[1], v[2], v[3] = f0, 0.0, -k * q * q * q, 0.0
+    y += d.Gn.dot(v)
+    return y
 
 
 def _discrete(model: StateSpace, h: float) -> Discrete:
