@@ -39,7 +39,16 @@ import numpy as np
 
 from .identification import Mode
 
-__all__ = ["AmbientResult", "block_covariances", "ssi_cov", "ssi_poles"]
+__all__ = [
+    "UNRELIABLE",
+    "UNRELIABLE_SHARE",
+    "AmbientResult",
+    "block_covariances",
+    "judge",
+    "speed_point",
+    "ssi_cov",
+    "ssi_poles",
+]
 
 
 @dataclass
@@ -76,19 +85,20 @@ def _check_record(t, y) -> tuple[np.ndarray, np.ndarray, float]:
 
 
 def block_covariances(y: np.ndarray, n_lags: int, n_blocks: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-block sums S[b, k] = Σ_{t in block b, t + k < N} y_{t+k} y_tᵀ for k = 0 … n_lags and
+    """Per-block sums S[b, k] = Σ_{t in block b} y_{t+k} y_tᵀ for k = 0 … n_lags over the same
+    t < N − n_lags for every lag (a growing response then keeps its growth: with fewer products
+    at longer lags its largest terms would drop out and the pole come out mirrored, ζ → −ζ), and
     the number of products in each, (B, n_lags + 1, m, m) and (B, n_lags + 1)."""
     N, m = y.shape
-    edges = np.linspace(0, N, n_blocks + 1).round().astype(int)
+    n0 = N - n_lags
+    edges = np.linspace(0, n0, n_blocks + 1).round().astype(int)
     S = np.zeros((n_blocks, n_lags + 1, m, m))
     cnt = np.zeros((n_blocks, n_lags + 1))
     for k in range(n_lags + 1):
-        prod = y[k:, :, None] * y[: N - k, None, :]  # row t: y_{t+k} y_tᵀ
-        stops = np.minimum(edges[1:], N - k)
-        starts = np.minimum(edges[:-1], N - k)
+        prod = y[k : k + n0, :, None] * y[:n0, None, :]  # row t: y_{t+k} y_tᵀ
         c = np.concatenate([np.zeros((1, m, m)), np.cumsum(prod, axis=0)])
-        S[:, k] = c[stops] - c[starts]
-        cnt[:, k] = stops - starts
+        S[:, k] = c[edges[1:]] - c[edges[:-1]]
+        cnt[:, k] = np.diff(edges)
     return S, cnt
 
 
@@ -341,3 +351,39 @@ def ssi_cov(
         singular_values=sv,
         notes=notes,
     )
+
+
+# ---------------------------------------------------------------------------- the sweep
+UNRELIABLE = "extrapolation unreliable"
+UNRELIABLE_SHARE = 0.15  # an interval wider than this share of V_F is no prediction
+
+
+def speed_point(V: float, result: AmbientResult, duration_s: float, n_samples: int = 0):
+    """The two lowest-frequency modes of an ambient identification as a sweep
+    :class:`~aeroelastic_ros.model.sweep.SpeedPoint` (for ``SweepPredictor.add_point``)."""
+    from .sweep import ModeEstimate, SpeedPoint
+
+    if len(result.modes) < 2:
+        raise ValueError(f"speed_point: {len(result.modes)} mode(s) identified, 2 needed")
+    ms = sorted(result.modes, key=lambda m: m.omega_rad_s)[:2]
+    est = tuple(
+        ModeEstimate(
+            zeta=m.zeta,
+            zeta_se=m.zeta_se,
+            omega=m.omega_rad_s,
+            omega_se=m.omega_se,
+            omega_n=m.omega_n_rad_s,
+            channels=("ambient",),
+        )
+        for m in ms
+    )
+    return SpeedPoint(V=float(V), modes=est, n_samples=int(n_samples), duration_s=float(duration_s))
+
+
+def judge(prediction, max_share: float = UNRELIABLE_SHARE) -> str:
+    """ "ok" if the prediction's interval is finite and no wider than ``max_share`` of its V_F,
+    else :data:`UNRELIABLE` (the extrapolation is not supported by the data)."""
+    V, lo, hi = prediction.V_F, prediction.lower, prediction.upper
+    if not (math.isfinite(V) and math.isfinite(lo) and math.isfinite(hi)) or V <= 0:
+        return UNRELIABLE
+    return "ok" if (hi - lo) <= max_share * V else UNRELIABLE
