@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from aeroelastic_ros.model.ambient import UNRELIABLE
+
 WINGS = ("config/goland.yaml", "config/paper_section.yaml")
 DT = 1e-3
 BURN_S = 5.0
@@ -57,7 +59,7 @@ def _setup(cfg: str, fractions):
 
 def fly(args) -> dict:
     """One flight of one wing: every test point identified, and the prediction."""
-    from aeroelastic_ros.model.ambient import judge, speed_point, ssi_cov
+    from aeroelastic_ros.model.ambient import judge, speed_point, ssi_cov, zw_propagated
     from aeroelastic_ros.model.sensors import SensorNoise
     from aeroelastic_ros.model.sweep import SweepPredictor
     from aeroelastic_ros.model.turbulence import Turbulence
@@ -90,9 +92,40 @@ def fly(args) -> dict:
     if p is not None:
         z = p.zw
         out["pred"] = {"V_F": z.V_F, "lo": z.lower, "hi": z.upper, "verdict": judge(z, share)}
+        z = zw_propagated(sweep)
+        out["pred_prop"] = {"V_F": z.V_F, "lo": z.lower, "hi": z.upper, "verdict": judge(z, share)}
         out["pred_damping"] = {"V_F": p.damping.V_F, "lo": p.damping.lower, "hi": p.damping.upper}
     out["flutter_mode"] = fm
     return out
+
+
+def _pred_stats(preds, UF: float) -> dict:
+    """Error, coverage and verdicts of one kind of prediction over the flights (None: none)."""
+    pr = [p for p in preds if p is not None]
+    V = np.array([p["V_F"] for p in pr], dtype=float)
+    lo = np.array([p["lo"] for p in pr], dtype=float)
+    hi = np.array([p["hi"] for p in pr], dtype=float)
+    unrel = np.array([p["verdict"] != "ok" for p in pr], dtype=bool)
+    fin = np.isfinite(V)
+    err = (V - UF) / UF
+    cover = (lo <= UF) & (UF <= hi)  # nan bounds: not covered
+    rel = fin & ~unrel
+
+    def med(x):
+        return float(np.median(x)) if x.size else math.nan
+
+    return {
+        "flights": len(preds),
+        "predictions": int(fin.sum()),
+        "median_abs_err": med(np.abs(err[fin])),
+        "err_p5_p95": [float(x) for x in np.percentile(err[fin], [5, 95])] if fin.any() else [],
+        "cover": float(np.mean(cover)) if cover.size else math.nan,
+        "unreliable": int(unrel.sum()),
+        "reliable": int(rel.sum()),
+        "cover_reliable": float(np.mean(cover[rel])) if rel.any() else math.nan,
+        "median_abs_err_reliable": med(np.abs(err[rel])),
+        "max_abs_err_reliable": float(np.max(np.abs(err[rel]))) if rel.any() else math.nan,
+    }
 
 
 def summarise(results, fractions, share) -> dict:
@@ -125,33 +158,17 @@ def summarise(results, fractions, share) -> dict:
                 }
             )
         UF = rs[0]["U_F"]
-        pr = [r["pred"] for r in rs if "pred" in r]
-        V = np.array([p["V_F"] for p in pr])
-        lo = np.array([p["lo"] for p in pr])
-        hi = np.array([p["hi"] for p in pr])
-        unrel = np.array([p["verdict"] != "ok" for p in pr])
-        err = (V - UF) / UF
-        fin = np.isfinite(V)
         pd = [r["pred_damping"] for r in rs if "pred_damping" in r]
         Vd = np.array([p["V_F"] for p in pd])
+        fd = np.isfinite(Vd)
         summ[cfg] = {
             "U_F": UF,
             "zeta": rows,
             "flights": len(rs),
-            "predictions": int(fin.sum()),
-            "median_abs_err": float(np.median(np.abs(err[fin]))) if fin.any() else math.nan,
-            "err_p5_p95": [float(x) for x in np.percentile(err[fin], [5, 95])] if fin.any() else [],
-            "cover": float(np.mean((lo[fin] <= UF) & (UF <= hi[fin]))) if fin.any() else math.nan,
-            "unreliable": int(unrel.sum()),
-            "cover_reliable": float(np.mean(((lo <= UF) & (UF <= hi))[fin & ~unrel]))
-            if (fin & ~unrel).any()
-            else math.nan,
-            "median_abs_err_reliable": float(np.median(np.abs(err[fin & ~unrel])))
-            if (fin & ~unrel).any()
-            else math.nan,
-            "median_width_rel": float(np.median((hi - lo)[fin] / V[fin])) if fin.any() else 0,
-            "damping_median_abs_err": float(np.median(np.abs((Vd[np.isfinite(Vd)] - UF) / UF)))
-            if np.isfinite(Vd).any()
+            "zw": _pred_stats([r.get("pred") for r in rs], UF),
+            "zw_propagated": _pred_stats([r.get("pred_prop") for r in rs], UF),
+            "damping_median_abs_err": float(np.median(np.abs((Vd[fd] - UF) / UF)))
+            if fd.any()
             else math.nan,
             "unreliable_share": share,
         }
@@ -195,15 +212,19 @@ def main(argv=None) -> int:
         print("  f     zeta_true  bias(zeta)  sd      mean SE  cover95  failed")
         for r in s["zeta"]:
             print(f"  {r['f']:.2f}  {r['zeta_true']:.4f}     {100 * r['bias_rel']:+6.2f} %   "
-                  f"{r['sd']:.4f}  {r['mean_se']:.4f}   {100 * r['cover']:5.1f} %  {r['failed']}")  # fmt: skip
-        print(f"  ZW: {s['predictions']}/{s['flights']} predictions, median |error| "
-              f"{100 * s['median_abs_err']:.2f} %, 5-95 % of error {s['err_p5_p95']}, "
-              f"interval covers U_F {100 * s['cover']:.1f} %, median width "
-              f"{100 * s['median_width_rel']:.1f} % of V_F; 'extrapolation unreliable' "
-              f"(> {100 * a.unreliable:g} %) {s['unreliable']}; among the others: cover "
-              f"{100 * s['cover_reliable']:.1f} %, median |error| "
-              f"{100 * s['median_abs_err_reliable']:.2f} %; damping extrapolation median |error| "
-              f"{100 * s['damping_median_abs_err']:.2f} %")  # fmt: skip
+                  f"{r['sd']:.4f}  {r['mean_se']:.4f}   {100 * r['cover']:5.1f} %  "
+                  f"{r['failed']}")  # fmt: skip
+        for key, name in (("zw", "ZW, SweepPredictor"), ("zw_propagated", "ZW, propagated")):
+            z = s[key]
+            print(f"  {name}: {z['predictions']}/{z['flights']} predictions, median |error| "
+                  f"{100 * z['median_abs_err']:.2f} %, error 5-95 % "
+                  f"{[round(100 * x, 2) for x in z['err_p5_p95']]} %, interval covers U_F "
+                  f"{100 * z['cover']:.1f} %; '{UNRELIABLE}' (> {100 * a.unreliable:g} %) "
+                  f"{z['unreliable']}; the other {z['reliable']}: cover "
+                  f"{100 * z['cover_reliable']:.1f} %, median |error| "
+                  f"{100 * z['median_abs_err_reliable']:.2f} %, max "
+                  f"{100 * z['max_abs_err_reliable']:.2f} %")  # fmt: skip
+        print(f"  damping extrapolation: median |error| {100 * s['damping_median_abs_err']:.2f} %")
     return 0
 
 

@@ -48,6 +48,7 @@ __all__ = [
     "speed_point",
     "ssi_cov",
     "ssi_poles",
+    "zw_propagated",
 ]
 
 
@@ -387,3 +388,28 @@ def judge(prediction, max_share: float = UNRELIABLE_SHARE) -> str:
     if not (math.isfinite(V) and math.isfinite(lo) and math.isfinite(hi)) or V <= 0:
         return UNRELIABLE
     return "ok" if (hi - lo) <= max_share * V else UNRELIABLE
+
+
+def zw_propagated(sweep, confidence: float = 0.95):
+    """The ZW flutter speed of a :class:`~aeroelastic_ros.model.sweep.SweepPredictor`'s points
+    with the interval of the identification errors alone: the percentile interval of its draws
+    (every ζ, ω perturbed by its standard error, ZW refitted; a draw without a zero is "flutter
+    beyond", +inf). Unlike ``SweepPredictor.predict`` it leaves out the residual bootstrap of
+    the fit (whose 1-2 residual degrees of freedom show the same identification scatter again).
+    None before three points."""
+    from .flutter_margin import Prediction, zw_prediction
+
+    if len(sweep.points) < 3:
+        return None
+    tab = sweep.table()
+    p = zw_prediction(
+        tab["V"], tab["beta_1"], tab["omega_1"], tab["beta_2"], tab["omega_2"],
+        V_max_factor=sweep.V_max_factor, n_boot=0,
+    )  # fmt: skip
+    draws, _ = sweep._draws(tab, sweep.flutter_mode())
+    d = draws[~np.isnan(draws)]
+    if d.size < max(10, draws.size // 2):
+        return Prediction(p.V_F, math.nan, math.nan, "zw", p.n_points)
+    a = 0.5 * (1.0 - confidence)
+    lo, hi = np.quantile(d, [a, 1.0 - a], method="inverted_cdf")
+    return Prediction(p.V_F, float(lo), float(hi), "zw", p.n_points)
