@@ -11,6 +11,8 @@ fraction f of the state-space flutter speed V_F:
 * response: the wing's linear state space driven by w_g through its gust input
   (model/turbulent_flight.py), ξ and α;
 * sensors: white noise of 5 % of each channel's rms (model/sensors.py, seed s);
+* ``--pulses K``: K blasts (℘_m 0.02, τ_p 5) spread over each record, their response (the
+  exact batch route) added to the turbulence response: pulses in turbulence;
 * identification: SSI-COV with block-jackknife intervals (model/ambient.py);
 * truth: the eigenvalues of A(V) (``structural_modes``); the flutter mode is the one whose ζ
   vanishes at V_F.
@@ -57,6 +59,23 @@ def _setup(cfg: str, fractions):
     return w0, VF, fm, pts
 
 
+PULSE = (0.02, 5.0)  # blast ℘_m and τ_p (Eq. 30, r = 1), as synthetic.blast_decay
+
+
+def _pulse_response(wing, k: int, n: int) -> np.ndarray:
+    """ξ, α (n, 2) of k blasts spread evenly over the record (the first after one spacing's
+    half), by the exact batch route; added to the turbulence response (superposition)."""
+    from aeroelastic_ros.model import Blast, build, simulate
+
+    per_s = wing.U / wing.b
+    every = n * DT / k
+    loads = [
+        Blast(amplitude=PULSE[0], tau_p=PULSE[1], tau0=(0.5 + j) * every * per_s) for j in range(k)
+    ]
+    h = simulate(build(wing), loads, (n - 1) * DT * per_s, DT * per_s)
+    return np.column_stack([h["xi"][:n], h["alpha"][:n]])
+
+
 def fly(args) -> dict:
     """One flight of one wing: every test point identified, and the prediction."""
     from aeroelastic_ros.model.ambient import judge, speed_point, ssi_cov, zw_propagated
@@ -65,7 +84,7 @@ def fly(args) -> dict:
     from aeroelastic_ros.model.turbulence import Turbulence
     from aeroelastic_ros.model.turbulent_flight import gust_response
 
-    cfg, seed, fractions, duration, noise, share, severity = args
+    cfg, seed, fractions, duration, noise, share, severity, pulses = args
     w0, VF, fm, pts = _setup(cfg, fractions)
     turb = Turbulence.preset(severity, "dryden", seed=seed)
     n_burn, n = int(round(BURN_S / DT)), int(round(duration / DT))
@@ -74,6 +93,8 @@ def fly(args) -> dict:
     for j, (f, w, true) in enumerate(pts):
         wg = turb.generator(DT, w.U_inf, stream=j).samples(n_burn + n)
         Y = gust_response(w, wg, DT)[n_burn:]
+        if pulses:
+            Y = Y + _pulse_response(w, pulses, n)
         sd = {c: noise * float(np.std(Y[:, k])) for k, c in enumerate(("xi", "alpha"))}
         sens = SensorNoise(sd, seed=seed * 16 + j)
         Ym = np.column_stack([sens.apply(c, Y[:, k], k0=0) for k, c in enumerate(("xi", "alpha"))])
@@ -185,12 +206,13 @@ def main(argv=None) -> int:
     ap.add_argument("--unreliable", type=float, default=0.15, help="interval / V_F share")
     ap.add_argument("--severity", default="moderate", choices=("light", "moderate", "severe"))
     ap.add_argument("--wings", nargs="+", default=list(WINGS))
+    ap.add_argument("--pulses", type=int, default=0, help="blasts per test point (0: none)")
     ap.add_argument("--out", default="bench/results/ambient_coverage.json")
     a = ap.parse_args(argv)
     if not 1 <= a.procs <= 2:
         ap.error("--procs: 1 or 2 (the machine is shared)")
     jobs = [
-        (cfg, s, tuple(a.fractions), a.duration, a.noise, a.unreliable, a.severity)
+        (cfg, s, tuple(a.fractions), a.duration, a.noise, a.unreliable, a.severity, a.pulses)
         for s in range(a.flights)
         for cfg in a.wings
     ]
