@@ -178,3 +178,31 @@ def test_judge_calls_wide_or_open_intervals_unreliable():
     assert judge(Prediction(100.0, 90.0, 106.0, "zw", 4), max_share=0.2) == "ok"
     assert judge(Prediction(100.0, 95.0, math.inf, "zw", 4)) == UNRELIABLE
     assert judge(Prediction(math.nan, math.nan, math.nan, "zw", 4)) == UNRELIABLE
+
+
+def test_zw_from_eigenvalue_points_and_its_verdicts():
+    """Points carrying the eigenvalues themselves: ZW lands within 0.2 % of the state-space
+    flutter speed; tiny standard errors give a narrow interval ("ok"), large ones "unreliable"."""
+    from aeroelastic_ros.model.ambient import zw_propagated
+    from aeroelastic_ros.model.sweep import ModeEstimate, SpeedPoint, SweepPredictor
+
+    wing0 = load_wing("config/goland.yaml")
+    VF = 1.722896609405983
+    UF = wing0.speed_for(VF)
+    verdicts = []
+    for rel_se in (1e-4, 0.3):
+        sp = SweepPredictor(n_draws=400)
+        for f in (0.6, 0.7, 0.8, 0.9):
+            w = wing0.at_speed(f * VF)
+            ms = tuple(
+                ModeEstimate(
+                    m.zeta, rel_se * m.zeta, m.omega, rel_se * m.omega / 50, m.omega_n, ("eig",)
+                )
+                for m in structural_modes(w)
+            )
+            sp.add_point(SpeedPoint(w.U_inf, ms, 0, 60.0))
+        p = zw_propagated(sp)
+        assert abs(p.V_F - UF) < 2e-3 * UF
+        verdicts.append(judge(p))
+        assert (p.lower <= p.V_F <= p.upper) or math.isnan(p.lower)
+    assert verdicts == ["ok", UNRELIABLE]
