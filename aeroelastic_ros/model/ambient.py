@@ -212,10 +212,9 @@ def ssi_cov(
         Model order n (even, <= m i); spare order takes up the lag, gust and turbulence poles
         and the noise.
     block_rows : int, optional
-        i, the Toeplitz block rows; default from ``lag_s``.
+        i, the Toeplitz block rows (default 20, or from ``lag_s``).
     lag_s : float, optional
-        The longest lag 2 i Δt (s) of the Toeplitz matrix; default 4 periods at ``omega_min``
-        capped by ... (see code): 2 π·4 / ω of the lowest expected mode is a good choice.
+        The longest lag 2 i Δt (s) of the Toeplitz matrix, instead of ``block_rows``.
     omega_min, omega_max : float
         Band of the modes sought, rad/s (``omega_max`` default: 0.8 × the decimated Nyquist).
     max_rate : float, optional
@@ -223,6 +222,9 @@ def ssi_cov(
         period (default: no decimation below 250 Hz).
     n_blocks : int
         Jackknife blocks (>= 4; 0 for no uncertainty).
+    difference : int
+        First differences taken after decimation (0-2; 1 removes the quasi-static response to
+        slow gusts); the covariances then start at lag 1 + ``difference``.
     confidence : float
         Level of the intervals.
 
