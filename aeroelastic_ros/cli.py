@@ -14,6 +14,8 @@
     aeroelastic-ros view BAG [-o RRD]     the rerun views of a recorded bag
     aeroelastic-ros bag reindex BAG       repair a bag that did not finish, like ros2 bag reindex
     aeroelastic-ros cone CONFIG -o RRD    the cone of stability (Fig. 13) over sweep
+    aeroelastic-ros campaign SPEC.yaml [--scheduler processes|serial|dask-local|tcp://H:P]
+                                          many offline cases (docs/campaigns.md)
 
 Bad input prints one line on stderr and exits with status 2.
 """
@@ -240,6 +242,7 @@ DELEGATES = {
     "view": (".viz.view", "rerun views of a recorded MCAP bag"),
     "bag": (".bag.command", "bag tools: 'bag reindex BAG' repairs a bag that did not finish"),
     "cone": (".viz.cone", "the paper's Fig. 13 cone of stability as a rerun recording"),
+    "campaign": (".campaign.run", "many offline flights, gust loads or flutter points"),
 }
 
 
