@@ -18,6 +18,7 @@ setup(
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
+    extras_require={"cluster": ["dask[distributed]>=2024.1"]},  # campaign --scheduler (Dask)
     zip_safe=True,
     maintainer="aeroelastic_ros developers",
     maintainer_email="aeroelastic-ros@example.com",

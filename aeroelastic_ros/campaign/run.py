@@ -127,11 +127,12 @@ def text_summary(s: dict) -> str:
     for g in s.get("tuned_gust_search", []):
         other = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
                           for k, v in g.items() if k not in _SEARCH_KEYS)  # fmt: skip
-        lines.append(f"  {other}: worst H = {g['worst_H_m']:.4g} m (U_ds {g['U_ds_m_s']:.4g} m/s"
-                     f" EAS): |ΔN| {g['dN_abs_max']:.4g}, N {g['N_min']:.4g} to "
-                     f"{g['N_max']:.4g}, lift {g['lift_min']:.5g} to {g['lift_max']:.5g} N/m "
-                     f"(worst at H = {g['worst_H_lift_m']:.4g} m), "
-                     f"moment {g['moment_min']:.5g} to {g['moment_max']:.5g} N·m/m")  # fmt: skip
+        lines.append(f"  {other}: worst |ΔN| = {g['dN_abs_max']:.4g} at H = "
+                     f"{g['worst_H_m']:.4g} m (U_ds {g['U_ds_m_s']:.4g} m/s EAS; N "
+                     f"{g['N_min']:.4g} to {g['N_max']:.4g}); worst |lift| = "
+                     f"{g['lift_abs_max']:.5g} N/m at H = {g['worst_H_lift_m']:.4g} m; worst "
+                     f"|moment| = {g['moment_abs_max']:.5g} N·m/m at H = "
+                     f"{g['worst_H_moment_m']:.4g} m")  # fmt: skip
     for key, w in (s.get("worst") or {}).items():
         if w and "tuned_gust_search" not in s:
             lines.append(f"  worst {key} = {w[key]:.6g} {w['unit']} at case {w['case']}")
@@ -146,7 +147,8 @@ def text_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
-_SEARCH_KEYS = ("worst_H_m", "worst_H_lift_m", "worst_H_moment_m", "case", "gradients",
+_SEARCH_KEYS = ("worst_H_m", "worst_H_lift_m", "worst_H_moment_m", "lift_abs_max",
+                "moment_abs_max", "case", "gradients",
                 "U_ds_m_s", "dN_abs_max", "N_max", "N_min", "lift_max", "lift_min",
                 "moment_max", "moment_min", "sample")  # fmt: skip
 

@@ -241,9 +241,11 @@ def _config(path: str, spec_dir: str, cfg) -> tuple[str, dict, str]:
 
 def load(path: str) -> Campaign:
     """Read and check the campaign file ``path``."""
+    from ..model.config import _Loader  # 9.77e6 is a float, as in the params files
+
     try:
         with open(path, encoding="utf-8") as f:
-            doc = yaml.safe_load(f)
+            doc = yaml.load(f, Loader=_Loader)
     except OSError as e:
         raise SpecError(f"{path}: {e.strerror or e}") from None
     except yaml.YAMLError as e:

@@ -169,13 +169,17 @@ def summarize(compute: str, cases: list, journal: Journal) -> dict:
                 o = r["outputs"]
 
                 def arg(f, members=members):
-                    return max(members, key=lambda cr: f(cr[1]["outputs"]))[0].params["pulse.H_m"]
+                    c, r = max(members, key=lambda cr: f(cr[1]["outputs"]))
+                    return c.params["pulse.H_m"], f(r["outputs"])
+
+                H_lift, lift = arg(lambda o: max(o["lift_max"], -o["lift_min"]))
+                H_moment, moment = arg(lambda o: max(o["moment_max"], -o["moment_min"]))
 
                 s["tuned_gust_search"].append({
                     **dict(other), "worst_H_m": c.params["pulse.H_m"], "case": c.index,
                     "gradients": len(members), "U_ds_m_s": o["U_ds_m_s"],
-                    "worst_H_lift_m": arg(lambda o: max(o["lift_max"], -o["lift_min"])),
-                    "worst_H_moment_m": arg(lambda o: max(o["moment_max"], -o["moment_min"])),
+                    "worst_H_lift_m": H_lift, "lift_abs_max": lift,
+                    "worst_H_moment_m": H_moment, "moment_abs_max": moment,
                     **{k: o[k] for k in ("dN_abs_max", "N_max", "N_min", "lift_max",
                                          "lift_min", "moment_max", "moment_min")},
                 })  # fmt: skip
