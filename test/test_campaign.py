@@ -214,3 +214,44 @@ def test_plots_are_written(tmp_path):
         assert (out / f).stat().st_size > 1000, f
     assert (out / "worst_load_vs_H.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert os.path.exists(out / "summary.json")
+
+
+def test_a_flight_case_bag_is_byte_for_byte_what_aeroelastic_ros_fly_writes(tmp_path):
+    """``bags: true``: the case's bag against ``aeroelastic-ros fly --monitor`` of the same tuned
+    gust, and the table's peak N against the bag read by the independent mcap-ros2 decoder."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    spec = _spec(
+        tmp_path,
+        f"""
+campaign: t-fly
+config: {DEFAULT}
+compute: flight
+bags: true
+settings: {{duration_s: 3.0, monitor: true}}
+pulse: {{kind: tuned_gust, U_ref_m_s: 17.07, F_g: 1.0, t_start_s: [1.0]}}
+cases:
+  product:
+    pulse.H_m: [30.0]
+""",
+    )
+    out = tmp_path / "out"
+    assert _run(spec, out, "--scheduler", "serial") == 0
+    row = next(csv.DictReader((out / "results.csv").open()))
+    (tmp_path / "s.yaml").write_text(
+        "pulse_injector:\n  ros__parameters:\n    schedule_kind: [gust_1cos]\n"
+        f"    schedule_t_start: [1.0]\n    schedule_amplitude: [{row['w0 [-]']}]\n"
+        f"    schedule_tau_p: [{row['tau_p [-]']}]\n    schedule_tau_w: [1.0]\n"
+    )
+    fly = tmp_path / "fly.mcap"
+    assert main(["fly", str(DEFAULT), "--schedule", str(tmp_path / "s.yaml"), "--duration",
+                 "3", "--bag", str(fly), "--monitor", "--id-prefix", "case-"]) == 0  # fmt: skip
+    bag = out / "bags" / f"{row['hash [-]']}.mcap"
+    assert bag.read_bytes() == fly.read_bytes()
+    with bag.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        N = [
+            m.vector.z for _, _, _, m in reader.iter_decoded_messages(topics=["/wing/load_factor"])
+        ]
+    assert len(N) == int(row["samples [-]"]) and max(N) == float(row["N_max [-]"])
