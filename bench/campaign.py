@@ -132,8 +132,10 @@ def tuned_gust(tmp: str) -> dict:
 
 def scale(cpu_per_case: float, overhead_per_case: float) -> dict:
     per = cpu_per_case + max(0.0, overhead_per_case)
-    return {"cases_per_core_hour": 3600.0 / per,
-            "hours_for_1e5": {str(n): 1e5 * per / n / 3600.0 for n in (2, 16, 64, 256, 1024)}}
+    return {
+        "cases_per_core_hour": 3600.0 / per,
+        "hours_for_1e5": {str(n): 1e5 * per / n / 3600.0 for n in (2, 16, 64, 256, 1024)},
+    }
 
 
 def main(argv=None) -> int:
@@ -156,8 +158,10 @@ def main(argv=None) -> int:
     os.makedirs(os.path.join(ROOT, "bench", "results"), exist_ok=True)
     with open(os.path.join(ROOT, "bench", "results", "campaign.json"), "w") as fh:
         json.dump(res, fh, indent=1)
-    print(f"| {f['cases']} flights of {f['duration_s']:g} s + monitor | bit-identical "
-          f"1 worker / 2 processes / Dask 2: {f['bit_identical']} ({f['rows']} rows) |")
+    print(
+        f"| {f['cases']} flights of {f['duration_s']:g} s + monitor | bit-identical "
+        f"1 worker / 2 processes / Dask 2: {f['bit_identical']} ({f['rows']} rows) |"
+    )
     for r in f["runs"]:
         print(f"| {r['scheduler']} × {r['workers']} | wall {r['campaign_wall_s']:.1f} s | CPU/case "
               f"{r['cpu_per_case_s']:.3f} s | overhead {100 * r['overhead_fraction']:.2f} % "
@@ -174,8 +178,11 @@ def main(argv=None) -> int:
     print(f"| check case 0 vs simulate | N_max {c['N_max_campaign']!r} vs {c['N_max_direct']!r} |")
     for k in ("scale_flight", "scale_loads"):
         s = res[k]
-        print(f"| {k} | {s['cases_per_core_hour']:.0f} cases/core-hour | 1e5 cases: "
-              + ", ".join(f"{h:.2f} h on {n}" for n, h in s["hours_for_1e5"].items()) + " |")
+        print(
+            f"| {k} | {s['cases_per_core_hour']:.0f} cases/core-hour | 1e5 cases: "
+            + ", ".join(f"{h:.2f} h on {n}" for n, h in s["hours_for_1e5"].items())
+            + " |"
+        )
     return 0
 
 
