@@ -67,6 +67,8 @@ def _run(spec: str, out: str, scheduler: str, workers: int) -> dict:
             "case_wall_s": r["case_wall_s"], "cpu_per_case_s": r["case_cpu_s"] / n,
             "overhead_fraction": 1.0 - r["case_wall_s"] / (r["wall_s"] * workers),
             "overhead_per_case_s": (r["wall_s"] * workers - r["case_wall_s"]) / n,
+            "main_cpu_per_case_s": r.get("main_cpu_s", float("nan")) / n,
+            "main_cpu_over_case_cpu": r.get("main_cpu_s", float("nan")) / r["case_cpu_s"],
             "load_before": load0, "load_after": _load(),
             "errors": s["errors"]}  # fmt: skip
 
@@ -130,6 +132,19 @@ def tuned_gust(tmp: str) -> dict:
             "cpu_per_case_s": cpu, "search": s["tuned_gust_search"], "check": check}  # fmt: skip
 
 
+def overhead(tmp: str) -> dict:
+    """The 60 small cases of the tuned-gust search on a pool of 2 and on Dask 2: the scheduling
+    CPU of the campaign's own process per case (submit, results, journal; Dask's scheduler runs
+    in it too), which the machine's load does not inflate the way wall times are."""
+    spec = os.path.join(ROOT, "campaigns", "goland_tuned_gust.yaml")
+    runs, tables = [], []
+    for sched in ("serial", "processes", "dask-local"):
+        out = os.path.join(tmp, f"ovh-{sched}")
+        runs.append(_run(spec, out, sched, 1 if sched == "serial" else 2))
+        tables.append(open(os.path.join(out, "results.csv"), "rb").read())
+    return {"runs": runs, "bit_identical": tables[0] == tables[1] == tables[2]}
+
+
 def scale(cpu_per_case: float, overhead_per_case: float) -> dict:
     per = cpu_per_case + max(0.0, overhead_per_case)
     return {
@@ -142,7 +157,22 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cases", type=int, default=200)
     p.add_argument("--duration", type=float, default=60.0)
+    p.add_argument("--parts", default="flights,gust,overhead")
     a = p.parse_args(argv)
+    parts = a.parts.split(",")
+    if parts == ["overhead"]:
+        with tempfile.TemporaryDirectory() as tmp:
+            res = {"load": _load(), "overhead": overhead(tmp), "load_end": _load()}
+        with open(os.path.join(ROOT, "bench", "results", "campaign_overhead.json"), "w") as fh:
+            json.dump(res, fh, indent=1)
+        for r in res["overhead"]["runs"]:
+            print(f"| {r['scheduler']} × {r['workers']} | {r['cases']} cases | CPU/case "
+                  f"{1e3 * r['cpu_per_case_s']:.1f} ms | main CPU/case "
+                  f"{1e3 * r['main_cpu_per_case_s']:.2f} ms "
+                  f"({100 * r['main_cpu_over_case_cpu']:.1f} %) | wall "
+                  f"{r['campaign_wall_s']:.2f} s |")  # fmt: skip
+        print(f"| bit-identical: {res['overhead']['bit_identical']} | load {res['load']} |")
+        return 0
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     res = {"machine": {"nproc": os.cpu_count(), "load_start": _load()}}
     with tempfile.TemporaryDirectory() as tmp:

@@ -55,6 +55,7 @@ def run(spec_path: str, scheduler: str = "processes", workers: int | None = None
     table = os.path.join(c.output, "results.csv")
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, file=sys.stderr))
     t0, cpu, wall, ran, interrupted = time.perf_counter(), 0.0, 0.0, 0, False
+    main_cpu = time.process_time()
     text = "nothing to run"
     try:
         if todo:
@@ -63,7 +64,7 @@ def run(spec_path: str, scheduler: str = "processes", workers: int | None = None
                     f"done before, {len(todo)} to run on {text}")  # fmt: skip
                 bar = _progress(len(all_cases), len(all_cases) - len(todo), quiet)
                 pending, it = {}, iter(todo)
-                t0 = time.perf_counter()
+                t0, main_cpu = time.perf_counter(), time.process_time()
                 try:
                     while True:
                         while len(pending) < 4 * n:
@@ -94,13 +95,14 @@ def run(spec_path: str, scheduler: str = "processes", workers: int | None = None
                     bar.close()
     except KeyboardInterrupt:
         interrupted = True
-    elapsed = time.perf_counter() - t0
+    elapsed, main_cpu = time.perf_counter() - t0, time.process_time() - main_cpu
     journal.close()
     rows = write_table(table, c.compute, all_cases, journal)
     s = summarize(c.compute, all_cases, journal)
     s["campaign"], s["spec"], s["results"] = c.name, c.path, table
     s["run"] = {"executor": text, "cases_run": ran, "wall_s": elapsed, "case_cpu_s": cpu,
-                "case_wall_s": wall, "interrupted": interrupted}  # fmt: skip
+                "case_wall_s": wall, "main_cpu_s": main_cpu,
+                "interrupted": interrupted}  # fmt: skip
     with open(os.path.join(c.output, "summary.json"), "w") as f:
         json.dump(s, f, indent=1)
     if interrupted:
