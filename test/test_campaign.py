@@ -255,3 +255,26 @@ cases:
             m.vector.z for _, _, _, m in reader.iter_decoded_messages(topics=["/wing/load_factor"])
         ]
     assert len(N) == int(row["samples [-]"]) and max(N) == float(row["N_max [-]"])
+
+
+def test_a_running_dask_scheduler_by_its_tcp_address(tmp_path):
+    """``--scheduler tcp://HOST:PORT``: a scheduler with two workers on loopback, started here as
+    a cluster would be, and the table equal to the serial one."""
+    from distributed import LocalCluster
+
+    spec = _spec(tmp_path, LOADS)
+    assert _run(spec, tmp_path / "serial", "--scheduler", "serial") == 1
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", scheduler_port=0,
+                      dashboard_address=None) as cluster:  # fmt: skip
+        addr = cluster.scheduler_address
+        assert addr.startswith("tcp://127.0.0.1:")
+        assert _run(spec, tmp_path / "tcp", "--scheduler", addr) == 1
+    assert _table(tmp_path / "tcp") == _table(tmp_path / "serial")
+    s = json.loads((tmp_path / "tcp" / "summary.json").read_text())
+    assert s["run"]["executor"] == f"Dask cluster {addr} (2 threads)"
+
+
+def test_an_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys):
+    spec = _spec(tmp_path, LOADS)
+    assert _run(spec, tmp_path / "o", "--scheduler", "tcp:/nowhere") == 2
+    assert "--scheduler" in capsys.readouterr().err
