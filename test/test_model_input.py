@@ -144,7 +144,7 @@ def other_cases():
         "derived V out of range",
         "speed_m_s=9999, GJ=1",
         lambda: make_wing({**DIMENSIONAL, "speed_m_s": 9999.0, "GJ": 1.0}),
-        ["'speed (derived)'", "(0, 100]"],
+        ["'speed (derived)'", "[0.001, 100]"],
     )
     for label, call, must in (
         ("tau_p=0", lambda: Blast(tau_p=0.0), ["'tau_p'", "0.0", "(0, 1e+06]"]),
@@ -211,7 +211,7 @@ FILE_MUST = {
     "not a mapping": [":1:", "mapping"],
     "section without ros__parameters": [":1:", "ros__parameters"],
     "unknown key": [":4:", "'colour'"],
-    "bad value": [":10:", "'speed'", "-1.0", "(0, 100]"],
+    "bad value": [":10:", "'speed'", "-1.0", "[0.001, 100]"],
     "missing key": ["'mass_ratio'", "missing"],
     "mixed section / dimensional": ["chord_m", "one form"],
     "huge integer": [":10:", "'mass_ratio'", "not finite"],
