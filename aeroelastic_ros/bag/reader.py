@@ -73,7 +73,7 @@ class McapFile:
     """One ``.mcap`` file. ``summary`` is None when the file has no footer (it did not finish)
     or no summary section; ``incomplete`` is then why, once the file has been scanned."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, salvage: bool = False):
         self.path = path
         self.size = check_mcap_file(path)
         self._check_header()
@@ -86,9 +86,9 @@ class McapFile:
                 cid: _info(ch, self.summary.schemas.get(ch.schema_id))
                 for cid, ch in self.summary.channels.items()
             }
-        else:  # every channel declared before the end of the data: one linear pass (damaged
-            self.channels = {}  # chunks skipped here: reading their messages is the BagError)
-            for _ in self._linear(set(), salvage=True):
+        else:  # every channel declared before the end of the data: one linear pass
+            self.channels = {}
+            for _ in self._linear(set(), salvage):
                 pass
 
     def _read_summary(self):
@@ -215,7 +215,9 @@ class Bag:
     line, what is missing. Raises :class:`BagError` for a path that is not a readable bag.
     """
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, salvage: bool = False):
+        """``salvage``: a file without a summary is opened even with damaged chunks (they are
+        skipped and counted; for :func:`~aeroelastic_ros.bag.reindex.reindex`)."""
         self.path = path
         self.folder = path if os.path.isdir(path) else None
         self.metadata = bag_metadata.load(path) if self.folder else None
@@ -224,7 +226,7 @@ class Bag:
             paths = folder_files(path, listed)
         else:
             paths = [path]
-        self.files = [McapFile(p) for p in paths]
+        self.files = [McapFile(p, salvage) for p in paths]
         self.header = self._header(paths[0])
         self.channels: dict[str, ChannelInfo] = {}
         for f in self.files:

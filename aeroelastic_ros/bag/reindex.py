@@ -109,7 +109,7 @@ def reindex(path: str) -> Reindexed:
     """Repair the bag at ``path`` (a folder or an ``.mcap`` file). Raises BagError for what is
     not a bag or is damaged beyond a cut tail, OSError when the copy cannot be written (the
     original is then untouched)."""
-    bag = Bag(path)
+    bag = Bag(path, salvage=True)
     result = Reindexed(path)
     todo = [f for f in bag.files if f.summary is None or _damaged(f)]
     for f in todo:
