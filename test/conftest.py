@@ -35,7 +35,7 @@ DDS_MODULES = frozenset({
     "test_robustness_input", "test_robustness_numerics", "test_robustness_restart",
     "test_robustness_runtime_params", "test_robustness_security", "test_robustness_signals",
     "test_robustness_startup", "test_robustness_stop", "test_run_arguments",
-    "test_simulator_node", "test_telemetry_cdr", "test_two_wings",
+    "test_simulator_node", "test_telemetry_cdr", "test_two_wings", "test_turbulence_node",
 })  # fmt: skip
 _absent = sorted(m for m in DDS_MODULES if not os.path.isfile(f"{ROOT}/test/{m}.py"))
 assert not _absent, f"conftest.DDS_MODULES names modules that do not exist: {_absent}"
