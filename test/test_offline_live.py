@@ -14,7 +14,9 @@ bag holds must be in the offline bag with the same header stamp and the same byt
 the config, the events and their feedback; the channels must carry the same schemas, type
 hashes and offered QoS. The live recorder may lose samples on a loaded machine (issue 14): the
 comparison covers those it kept, and the test asks for samples after the last event starts, so
-that every event's load is in what is compared.
+that every event's load is in what is compared. The second test flies the same in severe von
+Kármán turbulence (seeded, config/default.yaml with the simulator's turbulence keys): the gust
+velocities on ``wing/gust`` are compared too.
 """
 
 from __future__ import annotations
@@ -25,14 +27,18 @@ import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
+import yaml
 from test_offline import DEFAULT, ROWS, schedule_file
 
 from aeroelastic_ros import launcher, topics
+from aeroelastic_ros.core.telemetry import read_point_stamped
 from aeroelastic_ros.offline import fly, load_setup
 
 RATE = 5.0
 SHIFT = 5.3  # s: the schedule of test_offline, later
 TELEMETRY = ["/" + t for t in topics.TELEMETRY]
+STAMPED = [*TELEMETRY, "/" + topics.GUST]  # read by header stamp
 
 
 def read(folder: Path) -> dict:
@@ -50,7 +56,7 @@ def read(folder: Path) -> dict:
             out["channels"][ch.topic] = (s.name, s.data, dict(ch.metadata))
         for _, ch, msg, decoded in reader.iter_decoded_messages(log_time_order=False):
             got = out.setdefault(ch.topic, {})
-            if ch.topic in TELEMETRY:
+            if ch.topic in STAMPED:
                 st = decoded.header.stamp
                 got[st.sec * 1_000_000_000 + st.nanosec] = msg.data
             else:
@@ -58,14 +64,14 @@ def read(folder: Path) -> dict:
     return out
 
 
-def live_run(tmp: Path, sched: Path, env: dict) -> tuple[Path, str]:
-    """Record the live flight; (the bag, the injector's id prefix)."""
+def live_run(tmp: Path, sched: Path, env: dict, config: Path = DEFAULT) -> tuple[Path, str]:
+    """Record the live flight of ``config``; (the bag, the injector's id prefix)."""
     env = launcher.child_env(env)
     procs, logs = {}, {}
 
     def start(name, extra):
         logs[name] = open(tmp / f"{name}.log", "w")
-        procs[name] = subprocess.Popen(launcher.command(name, DEFAULT, extra), env=env,
+        procs[name] = subprocess.Popen(launcher.command(name, config, extra), env=env,
                                        stdout=logs[name], stderr=subprocess.STDOUT)  # fmt: skip
 
     bag = tmp / "live"
@@ -99,21 +105,37 @@ def live_run(tmp: Path, sched: Path, env: dict) -> tuple[Path, str]:
 
 
 def test_an_offline_bag_is_the_live_recording_byte_for_byte(tmp_path, ros_env):
+    compare(tmp_path, ros_env, DEFAULT, TELEMETRY)
+
+
+def test_the_same_in_turbulence(tmp_path, ros_env):
+    doc = yaml.safe_load(DEFAULT.read_text())
+    doc["/**/simulator"]["ros__parameters"].update(
+        turbulence="von_karman", turbulence_preset="severe", turbulence_seed=20
+    )
+    config = tmp_path / "turbulent.yaml"
+    config.write_text(yaml.safe_dump(doc))
+    live, off = compare(tmp_path, ros_env, config, STAMPED)
+    w = np.array([read_point_stamped(b)[3] for b in live["/wing/gust"].values()])
+    assert w.std() > 1.0 and np.isfinite(w).all()  # severe: σ_w 7 m/s (a short record)
+
+
+def compare(tmp_path, ros_env, config, stamped):
     rows = [(kind, t + SHIFT, *rest) for kind, t, *rest in ROWS]
     sched = schedule_file(tmp_path / "schedule.yaml", rows=rows, send_ahead_s=5.0)
-    bag, prefix = live_run(tmp_path, sched, ros_env)
+    bag, prefix = live_run(tmp_path, sched, ros_env, config)
     live = read(bag)
     last = max(max(live[t]) for t in TELEMETRY)
-    setup = load_setup(str(DEFAULT), str(sched))
+    setup = load_setup(str(config), str(sched))
     fly(setup, last / 1e9, str(tmp_path / "offline"), prefix=prefix)
     off = read(tmp_path / "offline")
 
-    for topic in TELEMETRY:
+    for topic in stamped:
         kept = live[topic]
         assert kept and set(kept) <= set(off[topic]), topic
         differ = sorted(s for s in kept if kept[s] != off[topic][s])
         assert not differ, (topic, len(differ), differ[:5])
-    for topic in TELEMETRY:  # compared while the pulses act, and after all loads are in
+    for topic in stamped:  # compared while the pulses act, and after all loads are in
         kept = sorted(live[topic])
         assert any(0.3e9 < s - SHIFT * 1e9 < 1.6e9 for s in kept), (topic, "none in the pulses")
         assert sum(s > (1.7 + SHIFT) * 1e9 for s in kept) > 100, (topic, "few after the events")
@@ -125,3 +147,4 @@ def test_an_offline_bag_is_the_live_recording_byte_for_byte(tmp_path, ros_env):
         if topic in off["channels"]:
             assert channel == off["channels"][topic], topic
     assert set(off["channels"]) - set(live["channels"]) <= {"/clock"}  # the recorder skips it
+    return live, off
