@@ -39,6 +39,7 @@ DDS_MODULES = frozenset({
     "test_simulator_node", "test_telemetry_cdr", "test_two_wings", "test_bag_names",
     "test_loss_loud", "test_readme_commands", "test_section_markers",
     "test_robustness_files", "test_robustness_early_signals", "test_robustness_bags",
+    "test_turbulence_node",
 })  # fmt: skip
 _absent = sorted(m for m in DDS_MODULES if not os.path.isfile(f"{ROOT}/test/{m}.py"))
 assert not _absent, f"conftest.DDS_MODULES names modules that do not exist: {_absent}"
