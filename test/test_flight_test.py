@@ -106,8 +106,9 @@ def test_a_domain_with_another_wing_on_it_is_refused(tmp_path):
 
 def test_a_refused_decay_is_flown_again_and_the_summary_says_why(tmp_path):
     """The monitor's watchdog abandons every identification (2000 bootstrap replicates take
-    seconds of CPU, the watchdog allows 0.5 s): each subcritical test point is refused ("repeat
-    the test point"), flown again --max-repeats times, and the summary says so and why."""
+    seconds of CPU, the watchdog allows 0.5 s of CPU): each subcritical test point is refused
+    ("repeat the test point"), flown again --max-repeats times, and the summary says so and
+    why."""
     import yaml
 
     cfg = yaml.safe_load(open(os.path.join(ROOT, "config", "default.yaml")).read())
@@ -122,7 +123,7 @@ def test_a_refused_decay_is_flown_again_and_the_summary_says_why(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-4000:]
     (row,) = json.loads((tmp_path / "r.json").read_text())["steps"]
-    why = "identification abandoned after 0.5 s (worker restarted)"
+    why = "identification abandoned after 0.5 s of CPU (worker restarted)"
     assert row["repeats"] == [why], row  # flown twice
     assert row["refused"] == why and row["zeta_monitor"] is None  # no verdict on it
     assert out.count("step 1/1: speed") == 2

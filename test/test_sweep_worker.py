@@ -3,7 +3,7 @@ process restarted, and the next decay identified (one bad window costs one test 
 
 The slow identification is a genuine one, not a hook: 2000 bootstrap replicates of a two-channel
 decay take about 5 s of CPU here (the node's ``sweep_bootstrap`` allows up to 2000), against a
-2 s watchdog; the next decay, without bootstrap, takes about 10 ms.
+watchdog of 2 s of CPU; the next decay, without bootstrap, takes about 10 ms.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def test_a_slow_identification_is_abandoned_and_the_next_decay_identified():
             seen.clear()
         assert [s for s, _ in errors] == [100.0], errors
         assert isinstance(errors[0][1], IdentificationTimeout)
-        assert "abandoned after 2 s (worker restarted)" in str(errors[0][1])
+        assert "abandoned after 2 s of CPU (worker restarted)" in str(errors[0][1])
         assert [s for s, _ in results] == [110.0]  # identified by the new worker
         assert results[0][1].modes[0].zeta > 0
         assert worker.counts == {"abandoned_identifications": 1, "worker_restarts": 1}

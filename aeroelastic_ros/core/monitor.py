@@ -82,9 +82,9 @@ NODE_SPECS: dict[str, Spec] = {
              "-", 0, 2000, default=200),
         Spec("sweep_pitch", "int", "1: also identify from alpha (wing/joint_states), for noisy "
              "data; costs a second 1 kHz stream", "-", 0, 1, default=0),
-        Spec("sweep_timeout_s", "float", "an identification running longer is abandoned, its "
-             "worker restarted and the step refused (repeat the test point)", "s", 0.5, 3600.0,
-             default=30.0),
+        Spec("sweep_timeout_s", "float", "CPU time an identification may use (or 10x it of wall "
+             "time) before it is abandoned, its worker restarted and the step refused (repeat "
+             "the test point)", "s", 0.5, 3600.0, default=30.0),
         Spec("max_lost_samples", "int", "samples a decay window may lose before its step is "
              "refused as insufficient data (0: refuse at the first lost sample)", "-", 0,
              1_000_000, default=0),

@@ -10,25 +10,46 @@ while the pool starts (20-80 ms here), and the node would then not stop; a block
 another thread. multiprocessing's resource tracker unblocks SIGINT after starting itself, so it is
 started first.
 
-Watchdog: an identification still running ``timeout_s`` after it was handed to the (warm) worker
-is abandoned: the worker process is terminated and a new one started, the step reported through
-``on_error`` with a :class:`IdentificationTimeout`, and the next queued decay goes on. So one bad
-window costs one test point, never the sweep; ``counts`` says how often it happened.
+Watchdog: an identification that has used ``timeout_s`` of the worker's CPU (read from
+/proc/<pid>/stat; a hang in LAPACK burns CPU), or has run ``WALL_FACTOR`` times that in wall time
+(a worker stuck without CPU), since it was handed to the warm worker is abandoned: the worker
+process is terminated and a new one started, the step reported through ``on_error`` with an
+:class:`IdentificationTimeout`, and the next queued decay goes on. So one bad window costs one
+test point, never the sweep; ``counts`` says how often it happened. CPU, not wall time, so that a
+machine merely busy (a load of 20-70 on two cores stretched a 0.75 s identification past 30 s of
+wall time here) does not abandon sound work.
 """
 
 from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import signal
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from multiprocessing import resource_tracker
 
 from ..model.sweep import sweep_step
 
-__all__ = ["IdentificationTimeout", "SweepWorker"]
+__all__ = ["WALL_FACTOR", "IdentificationTimeout", "SweepWorker"]
+
+WALL_FACTOR = 10.0  # wall time allowed, in multiples of the CPU timeout
+_TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+
+
+def _cpu_s(pid: int | None) -> float | None:
+    """User + system CPU seconds of process ``pid`` (None if unreadable)."""
+    if pid is None:
+        return None
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / _TICK  # utime, stime (fields 14, 15)
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def _warm() -> None:
@@ -56,13 +77,42 @@ class SweepWorker:
         self._busy = False
         self._gen = 0
         self._job = 0  # id of the identification in the worker (0: none)
-        self._timer: threading.Timer | None = None
+        self._window = None  # its window
+        self._started: tuple[float, float | None] = (0.0, None)  # (monotonic, worker CPU s)
         self._closed = False
         self.points: list = []
         self.prediction = None
         self.counts = {"abandoned_identifications": 0, "worker_restarts": 0}
         self._ready = threading.Event()
         self._pool = self._start_pool()
+        self._watchdog = threading.Thread(target=self._watch, name="sweep watchdog", daemon=True)
+        self._watchdog.start()
+
+    def _pid(self) -> int | None:
+        try:
+            return self._pool._pool[0].pid  # the pool's one worker process
+        except (AttributeError, IndexError):
+            return None
+
+    def _watch(self) -> None:
+        """The watchdog's loop: abandon the job past its CPU (or wall) allowance."""
+        poll = min(0.25, self.timeout_s / 4)
+        while True:
+            time.sleep(poll)
+            with self._lock:
+                if self._closed:
+                    return
+                job, (t0, cpu0) = (self._job if self._busy else 0), self._started
+                pid = self._pid()
+            if not job:
+                continue
+            cpu = _cpu_s(pid)
+            used = cpu - cpu0 if cpu is not None and cpu0 is not None else None
+            wall = time.monotonic() - t0
+            if used is not None and used > self.timeout_s:
+                self._expire(job, f"{self.timeout_s:g} s of CPU")
+            elif wall > WALL_FACTOR * self.timeout_s:
+                self._expire(job, f"{wall:.3g} s")
 
     def _start_pool(self):
         """A new one-process pool, warming up (decays wait for it: the watchdog times work)."""
@@ -131,9 +181,8 @@ class SweepWorker:
             except ValueError:  # the pool is closed: stopping
                 break
             self._busy = True
-            self._timer = threading.Timer(self.timeout_s, self._expire, (job, w))
-            self._timer.daemon = True
-            self._timer.start()
+            self._window = w
+            self._started = (time.monotonic(), _cpu_s(self._pid()))
             return
 
     def _take_job(self, job: int) -> bool:
@@ -141,16 +190,14 @@ class SweepWorker:
         if job != self._job or not self._busy:
             return False  # abandoned by the watchdog, or already taken
         self._job = 0
-        if self._timer is not None:
-            self._timer.cancel()
-            self._timer = None
         return True
 
-    def _expire(self, job: int, window) -> None:
+    def _expire(self, job: int, what: str) -> None:
         """The watchdog: abandon ``job``, restart the worker, go on with the queue."""
         with self._lock:
             if self._closed or not self._take_job(job):
                 return
+            window = self._window
             old = self._pool
             self.counts["abandoned_identifications"] += 1
             self.counts["worker_restarts"] += 1
@@ -160,9 +207,7 @@ class SweepWorker:
         try:
             self.on_error(
                 window,
-                IdentificationTimeout(
-                    f"identification abandoned after {self.timeout_s:g} s (worker restarted)"
-                ),
+                IdentificationTimeout(f"identification abandoned after {what} (worker restarted)"),
             )
         except Exception:  # noqa: S110  never kill the watchdog's thread
             pass
@@ -193,7 +238,5 @@ class SweepWorker:
         """Stop the worker (an identification in progress is not worth waiting for)."""
         with self._lock:
             self._closed = True
-            if self._timer is not None:
-                self._timer.cancel()
             pool = self._pool
         pool.terminate()
