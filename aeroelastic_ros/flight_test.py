@@ -233,7 +233,8 @@ def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
                 # a subcritical step's identification before the next step: a decay the
                 # monitor refused as insufficient data is flown again
                 st.sweep = director.step_result(speed, timeout=60.0, newer_than=seq) or {}
-                if st.refused is None or st.sweep.get("repeat") != "yes":
+                if (st.refused is None or st.sweep.get("repeat") != "yes"
+                        or attempt == args.max_repeats):  # fmt: skip
                     break
                 st.repeats.append(st.refused)
                 print(f"[flight-test]   monitor refused the decay: {st.refused}", flush=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -123,10 +124,15 @@ def test_a_refused_decay_is_flown_again_and_the_summary_says_why(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-4000:]
     (row,) = json.loads((tmp_path / "r.json").read_text())["steps"]
-    why = "identification abandoned after 0.5 s of CPU (worker restarted)"
-    assert row["repeats"] == [why], row  # flown twice
-    assert row["refused"] == why and row["zeta_monitor"] is None  # no verdict on it
+    # the watchdog's reason; on a machine so busy that the monitor lost samples of the decay,
+    # the refusal for those comes first (both ask for the test point again)
+    why = re.compile(r"identification abandoned after 0\.5 s of CPU \(worker restarted\)|"
+                     r"insufficient data: \d+ of \d+ samples lost in the decay window; repeat "
+                     r"the test point")  # fmt: skip
+    assert len(row["repeats"]) == 1 and why.fullmatch(row["repeats"][0]), row  # flown twice
+    assert why.fullmatch(row["refused"]) and row["zeta_monitor"] is None  # no verdict on it
     assert out.count("step 1/1: speed") == 2
-    assert f"step 1 (75 % V_F) flown again (1): the monitor refused the decay: {why}" in out
-    assert f"step 1 (75 % V_F) not identified: {why}" in out
+    again = f"step 1 (75 % V_F) flown again (1): the monitor refused the decay: {row['repeats'][0]}"
+    assert again in out
+    assert f"step 1 (75 % V_F) not identified: {row['refused']}" in out
     assert "none published (0 identified steps" in out
