@@ -195,8 +195,8 @@ class Director:
                     st.level = verdicts[-1][0]
             elif mon is not None:
                 st.verdict = mon[2].get("verdict", st.verdict)
-            if lco:
-                settled = self.lco_settled(judged)
+            if lco:  # only what the monitor said of the time after the pulse
+                settled = self.lco_settled([j for j in judged if j[3] > t_from])
                 if settled is not None:
                     st.lco = settled
                     return

@@ -119,3 +119,22 @@ def test_fly_monitor_judges_the_limit_cycle_and_its_amplitude(tmp_path, wing, se
     assert float(last["lco_frequency_rad_s"]) == pytest.approx(lco.omega_rad_s, rel=0.01)
     others = [v for v in values if v["verdict"] != LIMIT_CYCLE]
     assert all(v["lco_amplitude"] == "n/a" for v in others)
+
+
+def test_the_director_judges_a_cycle_only_once_its_amplitude_has_settled():
+    from aeroelastic_ros.flight_director import Director
+    from aeroelastic_ros.model.verdicts import UNSTABLE
+
+    def st(verdict, amp, t, w="70.0"):
+        return (1, verdict, {"verdict": verdict, "lco_amplitude": amp,
+                             "lco_frequency_rad_s": w}, t)  # fmt: skip
+
+    ok = [st(UNSTABLE, "n/a", 1.0), st(LIMIT_CYCLE, "0.0450", 2.0),
+          st(LIMIT_CYCLE, "0.04432", 3.0), st(LIMIT_CYCLE, "0.04431", 4.0),
+          st(LIMIT_CYCLE, "0.04432", 5.0)]  # fmt: skip
+    got = Director.lco_settled(ok)
+    assert got == {"amplitude": 0.04432, "omega_rad_s": 70.0, "t": 5.0, "statuses": 5}
+    assert Director.lco_settled(ok[:4]) is None  # 0.0450 is 1.5 % off: still falling onto it
+    assert Director.lco_settled([*ok, st(UNSTABLE, "n/a", 6.0)]) is None  # the latest decides
+    assert Director.lco_settled(ok[2:4]) is None  # two statuses are not enough
+    assert Director.lco_settled([*ok[:4], st(LIMIT_CYCLE, "n/a", 5.0)]) is None  # no number
