@@ -84,7 +84,7 @@ def fly(args) -> dict:
     from aeroelastic_ros.model.turbulence import Turbulence
     from aeroelastic_ros.model.turbulent_flight import gust_response
 
-    cfg, seed, fractions, duration, noise, share, severity, pulses = args
+    cfg, seed, fractions, duration, noise, share, severity, pulses, band = args
     w0, VF, fm, pts = _setup(cfg, fractions)
     turb = Turbulence.preset(severity, "dryden", seed=seed)
     n_burn, n = int(round(BURN_S / DT)), int(round(duration / DT))
@@ -101,7 +101,13 @@ def fly(args) -> dict:
         t = np.arange(n) * DT
         rec = {"f": f, "true": [(m.zeta, m.omega) for m in true]}
         try:
-            r = ssi_cov(t, Ym, max_rate=1.5 * max(m.omega for m in true))
+            rate = 1.5 * max(m.omega for m in true)
+            top = (
+                None
+                if band == "rate"
+                else 0.8 * math.pi / (DT * int(2 * math.pi / (10 * rate * DT)))
+            )
+            r = ssi_cov(t, Ym, max_rate=rate, omega_max=top)
         except ValueError as e:
             rec["error"] = str(e)
             out["points"].append(rec)
@@ -207,12 +213,24 @@ def main(argv=None) -> int:
     ap.add_argument("--severity", default="moderate", choices=("light", "moderate", "severe"))
     ap.add_argument("--wings", nargs="+", default=list(WINGS))
     ap.add_argument("--pulses", type=int, default=0, help="blasts per test point (0: none)")
+    ap.add_argument("--band", default="rate", choices=("rate", "nyquist"),
+                    help="modes sought up to max_rate (default) or 0.8 x Nyquist")  # fmt: skip
     ap.add_argument("--out", default="bench/results/ambient_coverage.json")
     a = ap.parse_args(argv)
     if not 1 <= a.procs <= 2:
         ap.error("--procs: 1 or 2 (the machine is shared)")
     jobs = [
-        (cfg, s, tuple(a.fractions), a.duration, a.noise, a.unreliable, a.severity, a.pulses)
+        (
+            cfg,
+            s,
+            tuple(a.fractions),
+            a.duration,
+            a.noise,
+            a.unreliable,
+            a.severity,
+            a.pulses,
+            a.band,
+        )
         for s in range(a.flights)
         for cfg in a.wings
     ]

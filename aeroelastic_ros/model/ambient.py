@@ -216,10 +216,12 @@ def ssi_cov(
     lag_s : float, optional
         The longest lag 2 i Δt (s) of the Toeplitz matrix, instead of ``block_rows``.
     omega_min, omega_max : float
-        Band of the modes sought, rad/s (``omega_max`` default: 0.8 × the decimated Nyquist).
+        Band of the modes sought, rad/s (``omega_max`` default: ``max_rate``, or without it
+        0.8 × the decimated Nyquist, where noise-fitting poles of near-zero damping can outrank
+        a heavily damped mode).
     max_rate : float, optional
         Highest frequency of interest (rad/s): the decimation keeps >= 10 samples per its
-        period (default: no decimation below 250 Hz).
+        period (default: no decimation below 250 Hz), and the band ends there.
     n_blocks : int
         Jackknife blocks (>= 4; 0 for no uncertainty).
     difference : int
@@ -271,7 +273,7 @@ def ssi_cov(
     if not (order >= 2 and order <= m * i - m):
         raise ValueError(f"ssi_cov: order {order} is invalid: allowed [2, {m * i - m}] (m i − m)")
     if omega_max is None:
-        omega_max = 0.8 * math.pi / dt
+        omega_max = max_rate if max_rate is not None else 0.8 * math.pi / dt
     B = n_blocks if n_blocks else 1
     if N // B < 4 * 2 * i:
         raise ValueError(
