@@ -281,7 +281,7 @@ def _fly(args, wing, fractions, U_F, launch, stop, steps: list):
                 print(f"[flight-test] step {i + 1}/{len(fractions)}: speed {speed:.2f} "
                       f"({100 * f:.0f} % of flutter), blast{again}", flush=True)  # fmt: skip
                 seq = director.step_seq(speed)
-                st.verdict, st.level, st.stopped = "undetermined", 0, False
+                st.verdict, st.level, st.stopped = UNDETERMINED, 0, False
                 director.set_speed(speed)
                 t_fire = director.fire_blast(args.amplitude, args.tau_p)
                 director.watch(st, t_fire, args.step_s, stop_on_error=f > 1.0, lco=lco)
