@@ -7,6 +7,8 @@
   <maintainer email="aeroelastic-ros@example.com">aeroelastic_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the interface package in this repository (interfaces/aeroelastic_msgs) -->
+  <exec_depend>aeroelastic_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

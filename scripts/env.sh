@@ -17,8 +17,23 @@ if [ ! -x "$_venv/bin/python" ] || [ "$(cat "$_stamp" 2>/dev/null)" != "$_want" 
 fi
 export VIRTUAL_ENV="$_venv"
 export PATH="$_venv/bin:$PATH"
+# The interface package aeroelastic_msgs (interfaces/), built with colcon into the venv when its
+# files or the requirements change (scripts/build-msgs), on the paths a sourced setup.bash sets.
+_msgs="$_venv/aeroelastic_msgs"
+_want="$(cd "$_root" && find interfaces/aeroelastic_msgs -type f -print0 | LC_ALL=C sort -z \
+  | xargs -0 sha256sum | cat - requirements.txt | sha256sum | cut -d' ' -f1)"
+if [ "$(cat "$_msgs/.stamp" 2>/dev/null)" != "$_want" ]; then
+  rm -f "$_msgs/.stamp"
+  "$_venv/bin/python" "$_root/scripts/build-msgs"
+  echo "$_want" > "$_msgs/.stamp"
+fi
+_msgs="$_msgs/install"
+for _sp in "$_msgs"/lib/python3*/site-packages; do
+  export PYTHONPATH="$_sp${PYTHONPATH:+:$PYTHONPATH}"
+done
+export LD_LIBRARY_PATH="$_msgs/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 # The PyPI ROS wheels install share/<pkg> under the venv but do not set this (see README).
-export AMENT_PREFIX_PATH="$_venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export AMENT_PREFIX_PATH="$_msgs:$_venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 # Everything stays on this host unless the user says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # LOCALHOST limits discovery only; this profile binds Fast DDS's UDP sockets to 127.0.0.1 too.
@@ -28,6 +43,6 @@ fi
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # Small dense matrices: one BLAS thread is fastest, and threads fight the 1 kHz loops.
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
-unset _root _venv _stamp _want
+unset _root _venv _stamp _want _msgs _sp
 [ "$_errexit" = 1 ] || set +e
 unset _errexit

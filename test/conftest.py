@@ -28,7 +28,7 @@ CONFIG = os.path.join(ROOT, "config")
 DDS_MODULES = frozenset({
     "test_bag_crash", "test_bag_definitions", "test_bench_smoke", "test_bridge_viewer",
     "test_colcon", "test_ctrl_c", "test_flight_test", "test_flutter_monitor_node",
-    "test_instrument_dds", "test_launcher", "test_no_arguments", "test_offline_live",
+    "test_instrument_dds", "test_launcher", "test_msgs", "test_no_arguments", "test_offline_live",
     "test_pulse_injector", "test_recorder", "test_recorder_sim_time", "test_replay",
     "test_rerun_bridge", "test_robustness_config", "test_robustness_events",
     "test_robustness_exposure", "test_robustness_faults", "test_robustness_flood",

@@ -17,6 +17,8 @@ JAZZY_PACKAGES = {  # released in jazzy/distribution.yaml (package: repository)
     "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "rcl_interfaces",
     "ament_index_python": "ament_index", "launch": "launch", "launch_ros": "launch_ros",
     "ros2launch": "launch_ros",
+    "ament_cmake": "ament_cmake", "rosidl_default_generators": "rosidl_defaults",
+    "rosidl_default_runtime": "rosidl_defaults",
 }  # fmt: skip
 ROSDEP_PYTHON = {  # keys of rosdep/python.yaml and what they install on ubuntu
     "python3-numpy": "apt python3-numpy", "python3-scipy": "apt python3-scipy",
@@ -25,12 +27,14 @@ ROSDEP_PYTHON = {  # keys of rosdep/python.yaml and what they install on ubuntu
     "python3-rosbags-pip": "pip rosbags",
 }  # fmt: skip
 SHIPPED = ROOT / "rosdep" / "aeroelastic_ros.yaml"
+IN_REPOSITORY = {"aeroelastic_msgs": ROOT / "interfaces" / "aeroelastic_msgs" / "package.xml"}
+"""Packages of this repository: ``rosdep install --from-paths ... --ignore-src`` skips them."""
 
 
-def _keys() -> list[str]:
+def _keys(package_xml=ROOT / "package.xml") -> list[str]:
     from catkin_pkg.package import parse_package
 
-    pkg = parse_package(str(ROOT / "package.xml"))
+    pkg = parse_package(str(package_xml))
     deps = (pkg.build_depends + pkg.buildtool_depends + pkg.build_export_depends
             + pkg.exec_depends + pkg.test_depends + pkg.doc_depends)  # fmt: skip
     return [d.name for d in deps]
@@ -40,8 +44,11 @@ def test_every_key_is_released_in_jazzy_in_rosdistro_or_shipped():
     shipped = yaml.safe_load(SHIPPED.read_text())
     keys = _keys()
     assert len(keys) == len(set(keys))
-    unknown = [k for k in keys if k not in {*JAZZY_PACKAGES, *ROSDEP_PYTHON, *shipped}]
+    known = {*JAZZY_PACKAGES, *ROSDEP_PYTHON, *shipped, *IN_REPOSITORY}
+    unknown = [k for k in keys if k not in known]
     assert unknown == []
+    for xml in IN_REPOSITORY.values():  # and the interface package's own keys
+        assert [k for k in _keys(xml) if k not in known] == []
     assert not set(shipped) & {*JAZZY_PACKAGES, *ROSDEP_PYTHON}  # only what rosdistro lacks
     assert set(shipped) <= set(keys)  # and nothing the package does not use
 
