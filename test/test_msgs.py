@@ -397,3 +397,21 @@ def test_a_ros_workspace_builds_both_packages_with_colcon(tmp_path):
     module, share, verdict = r.stdout.split()
     inst = str(ws / "install" / "aeroelastic_msgs")
     assert module.startswith(inst) and share == inst + "/share/aeroelastic_msgs" and verdict == "5"
+
+
+def test_docs_messages_md_is_what_interface_show_prints():
+    """docs/messages.md lists every type as ``ros2 interface show`` prints it (the root .msg
+    verbatim, nested types indented by a tab, without their comments)."""
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "interface-show"), "--check"],
+                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
+    page = (ROOT / "docs" / "messages.md").read_text()
+    for n in TYPES:
+        assert f"## `{PKG}/msg/{n}`" in page
+        assert definitions.type_hash(f"{PKG}/msg/{n}") in page
+    shown = subprocess.run([sys.executable, str(ROOT / "scripts" / "interface-show"),
+                            f"{PKG}/msg/EventFeedback"], capture_output=True, text=True,
+                           timeout=60).stdout.splitlines()  # fmt: skip
+    i = shown.index("std_msgs/Header header            # stamp: sim time the verdict was given at")
+    assert shown[i + 1 : i + 5] == ["\tbuiltin_interfaces/Time stamp", "\t\tint32 sec",
+                                    "\t\tuint32 nanosec", "\tstring frame_id"]  # fmt: skip
