@@ -13,8 +13,8 @@ import threading
 import time
 
 import rclpy
+from aeroelastic_msgs.msg import FlutterPrediction
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -23,6 +23,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from .contracts import parse_config
+from .flutter_messages import prediction_values
 from .nodes import qos
 from .nodes.spinner import Spinner
 
@@ -53,7 +54,7 @@ class Director:
         n.create_subscription(String, qos.CONFIG, self._on_config, qos.LATCHED)
         n.create_subscription(DiagnosticArray, qos.DIAGNOSTICS_TOPIC, self._on_diag,
                               qos.DIAGNOSTICS_IN)  # fmt: skip
-        n.create_subscription(Vector3Stamped, qos.PREDICTION, self._on_pred, qos.LATCHED)
+        n.create_subscription(FlutterPrediction, qos.PREDICTION, self._on_pred, qos.LATCHED)
         self.sim = AsyncParameterClient(n, "simulator")
         self.inj = AsyncParameterClient(n, "pulse_injector")
         self.reset = n.create_client(Trigger, "simulator/reset")
@@ -89,7 +90,7 @@ class Director:
 
     def _on_pred(self, msg):
         with self.lock:
-            self.prediction = (msg.vector.x, msg.vector.y, msg.vector.z)
+            self.prediction = prediction_values(msg)
 
     def snapshot(self, task: str):
         with self.lock:

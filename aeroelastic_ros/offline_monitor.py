@@ -5,8 +5,9 @@ flutter_monitor node does (nodes/flutter_monitor.py): the configuration, the eve
 feedback, and every ``wing/phase`` sample in takes of ``drain_period_s`` (the node's drain at
 rate 1). It identifies each free decay in process with
 :func:`~aeroelastic_ros.model.sweep.sweep_step` (the node hands it to a worker process) and
-writes what the node publishes: ``wing/flutter_estimate`` once per cycle (x = ζ, y = ω,
-z = amplitude), ``wing/flutter_prediction`` from the third identified speed, ``/diagnostics``
+writes what the node publishes: ``wing/flutter_estimate`` once per cycle (FlutterEstimate),
+``wing/flutter_prediction`` from the third identified speed (FlutterPrediction; both mapped by
+:mod:`aeroelastic_ros.flutter_messages`), ``/diagnostics``
 with the ``flutter_monitor: phase space`` status at each change of verdict (stamped at its time)
 and every ``diagnostic_period_s`` of sim time (the node: of wall time), and
 ``flutter_monitor: sweep`` after each identified step. The parameters are those of CONFIG's
@@ -19,6 +20,7 @@ import math
 
 import numpy as np
 
+from . import flutter_messages as fm
 from . import topics
 from .core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
 from .core.monitor_status import phase_status, prediction_values, sweep_status
@@ -39,8 +41,8 @@ class OfflineMonitor:
     """See the module docstring; :meth:`attach` it to the flight's bag before feeding it."""
 
     TYPES = {
-        topics.ESTIMATE: "geometry_msgs/msg/Vector3Stamped",
-        topics.PREDICTION: "geometry_msgs/msg/Vector3Stamped",
+        topics.ESTIMATE: fm.ESTIMATE_TYPE,
+        topics.PREDICTION: fm.PREDICTION_TYPE,
         topics.DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     }
 
@@ -122,10 +124,8 @@ class OfflineMonitor:
         self._take = []
         for e in estimates:
             ns = round(e.t * 1e9)
-            vector = {"x": e.zeta, "y": e.omega_rad_s, "z": e.amplitude}
-            self._write(
-                topics.ESTIMATE, ns, {"header": _header(ns, "phase_space"), "vector": vector}
-            )
+            fields = fm.estimate_fields(e, self.core.config)
+            self._write(topics.ESTIMATE, ns, fm.as_dict(fields, ns, fm.ESTIMATE_FRAME))
         self._identify([done])
         for state in changes:
             self.publish_diagnostics(state)
@@ -153,12 +153,11 @@ class OfflineMonitor:
             self.counts["identified_steps"] += 1
             self.last_step = sweep_status(w, t, alpha, point, self.prediction)
             self.last_step.pop("_log")
-            b = self.prediction.best if self.prediction is not None else None
-            if b is not None and all(math.isfinite(v) for v in (b.V_F, b.lower, b.upper)):
+            pred = self.prediction
+            fields = fm.prediction_fields(pred, w.speed, self.core.config) if pred else None
+            if fields is not None:
                 ns = round(t[-1] * 1e9)
-                vector = {"x": b.V_F, "y": b.lower, "z": b.upper}
-                msg = {"header": _header(ns, "flutter_prediction"), "vector": vector}
-                self._write(topics.PREDICTION, ns, msg)
+                self._write(topics.PREDICTION, ns, fm.as_dict(fields, ns, fm.PREDICTION_FRAME))
             self.publish_diagnostics()
 
     def publish_diagnostics(self, state: dict | None = None) -> None:

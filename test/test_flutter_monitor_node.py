@@ -21,8 +21,9 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from aeroelastic_msgs.msg import FlutterEstimate
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PointStamped, Vector3Stamped
+from geometry_msgs.msg import PointStamped
 from helpers import wait_for
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
@@ -30,6 +31,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from aeroelastic_ros.flutter_messages import estimate_values
 from aeroelastic_ros.nodes import qos
 
 EXE = shutil.which("flutter_monitor") or os.path.join(
@@ -59,7 +61,7 @@ class Feeder:
         self.diags: list[tuple[float, int, dict, str]] = []  # (stamp, level, values, message)
         self.estimates: list[tuple[float, float, float, float]] = []
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, deep)
-        self.node.create_subscription(Vector3Stamped, "/wing/flutter_estimate", self._on_est, deep)
+        self.node.create_subscription(FlutterEstimate, "/wing/flutter_estimate", self._on_est, deep)
         self.ex = EventsExecutor()
         self.ex.add_node(self.node)
         self.halt = threading.Event()
@@ -80,8 +82,7 @@ class Feeder:
                 self.diags.append((secs(msg.header.stamp), lv, vals, st.message))
 
     def _on_est(self, msg):
-        v = msg.vector
-        self.estimates.append((secs(msg.header.stamp), v.x, v.y, v.z))
+        self.estimates.append((secs(msg.header.stamp), *estimate_values(msg)))
 
     def config(self, stamp: float, speed: float):
         doc = {

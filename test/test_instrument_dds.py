@@ -16,8 +16,8 @@ import threading
 
 import pytest
 import rclpy
+from aeroelastic_msgs.msg import FlutterPrediction
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped
 from helpers import wait_for
 from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from aeroelastic_ros.flutter_messages import prediction_values
 from aeroelastic_ros.model.config import load_wing
 from aeroelastic_ros.model.flutter import flutter
 from aeroelastic_ros.nodes import qos
@@ -56,7 +57,7 @@ class Director:
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         self.sub_fb = n.create_subscription(String, "/wing/event_feedback", self._on_fb, qos.EVENTS)
         n.create_subscription(
-            Vector3Stamped, "/wing/flutter_prediction", self._on_pred, qos.LATCHED
+            FlutterPrediction, "/wing/flutter_prediction", self._on_pred, qos.LATCHED
         )
         self.pub_events = n.create_publisher(String, "/wing/events", qos.EVENTS)
         self.params = AsyncParameterClient(n, "simulator")
@@ -91,9 +92,8 @@ class Director:
             self.feedback[d["id"]] = d
 
     def _on_pred(self, msg):
-        v = msg.vector
         with self.lock:
-            self.predictions.append((self.step, (v.x, v.y, v.z)))
+            self.predictions.append((self.step, prediction_values(msg)))
 
     def counts(self) -> tuple[int, int]:
         """(identified, failed) steps according to the monitor's latest diagnostics."""

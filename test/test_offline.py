@@ -344,8 +344,8 @@ def test_a_flight_past_flutter_stops_at_the_amplitude_limit(tmp_path):
 
 
 def test_monitor_judges_the_flight_and_reports_like_the_node(tmp_path):
+    from aeroelastic_msgs.msg import FlutterEstimate
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import Vector3Stamped
     from rclpy.serialization import deserialize_message
 
     from aeroelastic_ros.bag.reader import Bag
@@ -360,10 +360,10 @@ def test_monitor_judges_the_flight_and_reports_like_the_node(tmp_path):
         if m.channel.topic == "/diagnostics":
             statuses += deserialize_message(m.data, DiagnosticArray).status
         else:
-            est.append(deserialize_message(m.data, Vector3Stamped).vector)
+            est.append(deserialize_message(m.data, FlutterEstimate))
     wing = load_wing(str(DEFAULT))
     zeta, omega = least_damped(wing, wing.V)  # the eigenvalue of A: an independent route
-    assert len(est) >= 5 and abs(np.median([e.y for e in est]) / omega - 1) < 0.05
+    assert len(est) >= 5 and abs(np.median([e.frequency for e in est]) / omega - 1) < 0.05
     names = {s.name for s in statuses}
     assert names == {"flutter_monitor: phase space", "flutter_monitor: sweep"}
     verdicts = [s.message.split(":")[0].split(",")[0] for s in statuses

@@ -11,8 +11,9 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from aeroelastic_msgs.msg import FlutterEstimate, FlutterPrediction
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, Vector3Stamped
+from geometry_msgs.msg import PointStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -23,8 +24,8 @@ TYPES = {
     "/wing/joint_states": JointState,
     "/wing/phase": PointStamped,
     "/wing/config": String,
-    "/wing/flutter_estimate": Vector3Stamped,
-    "/wing/flutter_prediction": Vector3Stamped,
+    "/wing/flutter_estimate": FlutterEstimate,
+    "/wing/flutter_prediction": FlutterPrediction,
     "/diagnostics": DiagnosticArray,
 }
 LATCHED = {"/wing/config", "/wing/flutter_prediction"}

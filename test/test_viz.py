@@ -12,9 +12,10 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+from aeroelastic_msgs.msg import FlutterEstimate, FlutterPrediction
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, Vector3Stamped
+from geometry_msgs.msg import PointStamped
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -112,9 +113,9 @@ def synthetic_messages(n=400, dt=0.005, growth=0.08):
         js.effort = [-100.0 * xi, 10.0 * xi]
         msgs += [("/wing/phase", ph), ("/wing/joint_states", js)]
         if i % 40 == 20:
-            est = Vector3Stamped()
+            est = FlutterEstimate()
             est.header.stamp = stamp(t)
-            est.vector.x, est.vector.y, est.vector.z = 0.01 - 0.00005 * i, 18.8, env
+            est.damping_ratio, est.frequency, est.amplitude = 0.01 - 0.00005 * i, 18.8, env
             msgs.append(("/wing/flutter_estimate", est))
         if i % 100 == 50:
             st = DiagnosticStatus(
@@ -126,9 +127,9 @@ def synthetic_messages(n=400, dt=0.005, growth=0.08):
             d = DiagnosticArray(status=[st])
             d.header.stamp = stamp(t)
             msgs.append(("/diagnostics", d))
-    pred = Vector3Stamped()
+    pred = FlutterPrediction()
     pred.header.stamp = stamp(n * dt)
-    pred.vector.x, pred.vector.y, pred.vector.z = 180.0, 170.0, 190.0
+    pred.flutter_speed, pred.lower, pred.upper = 180.0, 170.0, 190.0
     msgs.append(("/wing/flutter_prediction", pred))
     return msgs
 

@@ -9,9 +9,11 @@ Takes every ``wing/phase`` sample (reliable, drained in bulk every ``drain_perio
   limit cycle / centre, ERROR for an unstable focus), stamped with the sim time judged up to,
   with the loss accounting of its inputs (``phase_received``, ``phase_lost``, ...); and status
   ``flutter_monitor: sweep`` with the modes identified at the latest speed step;
-- ``wing/flutter_estimate`` once per cycle: x = ζ, y = ω (rad/s), z = amplitude of ξ;
-- ``wing/flutter_prediction`` (latched) from the third identified speed on: x = predicted
-  flutter speed (ZW margin, or the damping extrapolation), y, z = its 95 % bounds.
+- ``wing/flutter_estimate`` (``aeroelastic_msgs/FlutterEstimate``) once per cycle: ζ, ω (rad/s),
+  amplitude of ξ with their standard errors, the speed and the verdict;
+- ``wing/flutter_prediction`` (``aeroelastic_msgs/FlutterPrediction``, latched) from the third
+  identified speed on: the predicted flutter speed (ZW margin, or the damping extrapolation,
+  flagged unreliable) and its 95 % bounds. The mapping is :mod:`aeroelastic_ros.flutter_messages`.
 
 Identification runs in a worker process (:mod:`aeroelastic_ros.core.sweep_worker`).
 """
@@ -22,10 +24,12 @@ import math
 import sys
 
 import scipy.linalg  # noqa: F401  for the trigger's pencil check: at start, not in a drain
-from geometry_msgs.msg import PointStamped, Vector3Stamped
+from aeroelastic_msgs.msg import FlutterEstimate, FlutterPrediction
+from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from .. import flutter_messages as fm
 from ..core.monitor import MONITOR_SPECS, NODE_SPECS, MonitorCore
 from ..core.monitor_status import phase_status, prediction_values, sweep_status
 from ..core.sweep_worker import SweepWorker
@@ -65,14 +69,12 @@ class FlutterMonitor(AeroNode):
         self.create_subscription(String, qos.CONFIG, self._on_config, qos.LATCHED)
         self.create_subscription(String, qos.EVENTS_TOPIC, self._on_event, qos.EVENTS, raw=True)
         self.create_subscription(String, qos.FEEDBACK, self._on_feedback, qos.EVENTS, raw=True)
-        self.pub_est = self.create_publisher(Vector3Stamped, qos.ESTIMATE, qos.EVENTS)
-        self.pub_pred = self.create_publisher(Vector3Stamped, qos.PREDICTION, qos.LATCHED)
+        self.pub_est = self.create_publisher(FlutterEstimate, qos.ESTIMATE, qos.EVENTS)
+        self.pub_pred = self.create_publisher(FlutterPrediction, qos.PREDICTION, qos.LATCHED)
         self.create_timer(p["drain_period_s"], self.drain, clock=self.steady)
         self._diag_timer = self.create_timer(p["diagnostic_period_s"], self.publish_diagnostics,
                                              clock=self.steady)  # fmt: skip
         self.on_change(self._on_change)
-        self._est = Vector3Stamped()
-        self._est.header.frame_id = "phase_space"
         self.get_logger().info(
             f"monitoring {self.phase_sub.topic_name} (reliable, depth {p['phase_depth']}, taken "
             f"every {p['drain_period_s']:g} s); zeta_threshold={p['zeta_threshold']:g}"
@@ -103,9 +105,8 @@ class FlutterMonitor(AeroNode):
             self.core.on_joint_states(self.take(self.joint_sub))
         estimates, changes, done = self.core.on_phase(self.take(self.phase_sub))
         for e in estimates:
-            m = self._est
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(round(e.t * 1e9), 1_000_000_000)
-            m.vector.x, m.vector.y, m.vector.z = e.zeta, e.omega_rad_s, e.amplitude
+            fields = fm.estimate_fields(e, self.core.config)
+            m = fm.fill(FlutterEstimate(), fields, round(e.t * 1e9), fm.ESTIMATE_FRAME)
             self.pub_est.publish(m)
         self._submit([done])
         self._report_steps()
@@ -148,15 +149,10 @@ class FlutterMonitor(AeroNode):
         self.counts["identified_steps"] += 1
         self.last_step = sweep_status(window, t, alpha, point, pred)
         self.get_logger().info(self.last_step.pop("_log"))
-        if pred is not None:
-            b = pred.best
-            vals = (b.V_F, b.lower, b.upper)
-            if all(math.isfinite(v) for v in vals):  # no NaN or inf on a topic
-                m = Vector3Stamped()
-                m.header.stamp.sec, m.header.stamp.nanosec = divmod(round(t[-1] * 1e9), 10**9)
-                m.header.frame_id = "flutter_prediction"
-                m.vector.x, m.vector.y, m.vector.z = (float(v) for v in vals)
-                self.pub_pred.publish(m)
+        fields = fm.prediction_fields(pred, window.speed, self.core.config) if pred else None
+        if fields is not None:  # None: not finite, and no NaN or inf goes on a topic
+            ns = round(t[-1] * 1e9)
+            self.pub_pred.publish(fm.fill(FlutterPrediction(), fields, ns, fm.PREDICTION_FRAME))
         self.publish_diagnostics()
 
     def _on_step_error(self, window, error) -> None:

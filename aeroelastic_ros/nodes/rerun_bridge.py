@@ -24,8 +24,9 @@ import sys
 import time
 
 import rerun as rr
+from aeroelastic_msgs.msg import FlutterEstimate, FlutterPrediction
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, Vector3Stamped
+from geometry_msgs.msg import PointStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -42,10 +43,10 @@ from .base import AeroNode
 
 SAVE_PERIOD_S = 5.0  # mode save: seconds between two loggings (the takes stay every flush)
 MESSAGES = [  # (topic, type, QoS, the Collector's name for it)
-    (qos.ESTIMATE, Vector3Stamped, qos.EVENTS, "/wing/flutter_estimate"),
+    (qos.ESTIMATE, FlutterEstimate, qos.EVENTS, "/wing/flutter_estimate"),
     (qos.DIAGNOSTICS_TOPIC, DiagnosticArray, qos.DIAGNOSTICS_IN, "/diagnostics"),
     (qos.CONFIG, String, qos.LATCHED, "/wing/config"),
-    (qos.PREDICTION, Vector3Stamped, qos.LATCHED, "/wing/flutter_prediction"),
+    (qos.PREDICTION, FlutterPrediction, qos.LATCHED, "/wing/flutter_prediction"),
 ]
 
 

@@ -21,6 +21,7 @@ import numpy as np
 import rerun as rr
 
 from ..contracts import WingConfig, parse_config
+from ..flutter_messages import ESTIMATE_TYPE, PREDICTION_TYPE, estimate_values, prediction_values
 from . import logging as vl
 from .colors import time_colors, verdict_colors
 from .diagram import Diagram, flutter_diagram
@@ -30,8 +31,8 @@ TOPICS = {
     "/wing/joint_states": "sensor_msgs/msg/JointState",
     "/wing/phase": "geometry_msgs/msg/PointStamped",
     "/wing/config": "std_msgs/msg/String",
-    "/wing/flutter_estimate": "geometry_msgs/msg/Vector3Stamped",
-    "/wing/flutter_prediction": "geometry_msgs/msg/Vector3Stamped",
+    "/wing/flutter_estimate": ESTIMATE_TYPE,  # older bags: geometry_msgs/msg/Vector3Stamped
+    "/wing/flutter_prediction": PREDICTION_TYPE,
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 TOPIC_OF = {"joint": "/wing/joint_states", "phase": "/wing/phase"}
@@ -180,13 +181,11 @@ class Collector:
         return None
 
     def add_estimate(self, msg) -> str | None:
-        v = msg.vector
-        self._push("estimate", stamp_s(msg), float(v.x), float(v.y), float(v.z))
+        self._push("estimate", stamp_s(msg), *estimate_values(msg))
         return None
 
     def add_prediction(self, msg) -> str | None:
-        v = msg.vector
-        self._push("prediction", stamp_s(msg), float(v.x), float(v.y), float(v.z))
+        self._push("prediction", stamp_s(msg), *prediction_values(msg))
         return None
 
     def add_diagnostics(self, msg) -> str | None:
