@@ -280,14 +280,18 @@ def clean_env(env: dict) -> dict:
     return env
 
 
-def test_recorded_bag_carries_the_definitions_and_decodes_without_the_package(tmp_path, ros_env):
+TOPICS = {n: f"/msgs_bag/{n.lower()}" for n in TYPES}
+
+
+@pytest.fixture(scope="module")
+def typed_bag(tmp_path_factory):
+    """A bag folder the recorder wrote of three messages of each type (published here)."""
     import rclpy
-    from mcap.reader import make_reader
     from rclpy.qos import QoSProfile
 
-    from aeroelastic_ros.bag.layout import storage_file
-
-    topics = {n: f"/msgs_bag/{n.lower()}" for n in TYPES}
+    tmp_path = tmp_path_factory.mktemp("typed")
+    ros_env = {**os.environ, "ROS_LOG_DIR": str(tmp_path / "ros_log"), "PYTHONUNBUFFERED": "1"}
+    topics = TOPICS
     bag = tmp_path / "typed"
     params = ["topic_regex:=''", "topics:=[" + ",".join(f"'{t}'" for t in topics.values()) + "]"]
     cmd = [str(BIN / "recorder"), "--ros-args", "-p", f"output:={bag}"]
@@ -324,6 +328,16 @@ def test_recorded_bag_carries_the_definitions_and_decodes_without_the_package(tm
             if rec.poll() is None:
                 rec.kill()
             log.close()
+    return bag
+
+
+def test_recorded_bag_carries_the_definitions_and_decodes_without_the_package(typed_bag):
+    from mcap.reader import make_reader
+
+    from aeroelastic_ros.bag.layout import storage_file
+
+    bag, topics, tmp_path = typed_bag, TOPICS, typed_bag.parent
+    ros_env = dict(os.environ)
     with open(storage_file(str(bag)), "rb") as f:
         summary = make_reader(f).get_summary()
     schemas = {s.name: s for s in summary.schemas.values()}
@@ -348,6 +362,30 @@ def test_recorded_bag_carries_the_definitions_and_decodes_without_the_package(tm
         assert out["rosbags"][t] == want, n
         assert out["mcap"][t] == want, n
         assert out["schemas"][topics[n]] == [t, "ros2msg"]
+
+
+def test_foxglove_readers_decode_the_typed_bag(typed_bag):
+    """Foxglove's own JS readers (test/js, pinned; ``npm ci`` there on first use, as
+    test_recorder does) parse each schema's definition text and decode every message to the
+    values sent."""
+    from aeroelastic_ros.bag.layout import storage_file
+
+    js = os.path.join(os.path.dirname(__file__), "js")
+    if not os.path.isdir(os.path.join(js, "node_modules")):
+        subprocess.run(["npm", "ci", "--no-audit", "--no-fund"], cwd=js, check=True,
+                       capture_output=True, timeout=600)  # fmt: skip
+    cmd = ["node", os.path.join(js, "read_fields.mjs"), storage_file(str(typed_bag))]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    got = json.loads(done.stdout)
+    for n in TYPES:
+        want = [json.loads(json.dumps(fields(n, sample(n, i)))) for i in range(3)]
+        seen = []
+        for m in got[TOPICS[n]]:
+            h = m.pop("header")
+            seen.append({"stamp": [h["stamp"]["sec"], h["stamp"]["nanosec"]],
+                         "frame_id": h["frame_id"], **m})  # fmt: skip
+        assert seen == want, n
 
 
 # --- the ROS user's workspace -------------------------------------------------------------------
