@@ -7,7 +7,8 @@ offline monitor of ``fly --monitor`` and the consumers (flight director, rerun b
 go through these functions only:
 
 * :func:`estimate_fields` — a :class:`~aeroelastic_ros.model.phase_space.CycleEstimate`
-  (ζ = ``zeta``, ω = ``omega_rad_s``, amplitude of ξ = ``amplitude``) to the message's fields;
+  (ζ = ``zeta``, ω = ``omega_rad_s``, amplitude of ξ = ``amplitude``) to the message's fields,
+  or None when one is not finite;
 * :func:`prediction_fields` — a :class:`~aeroelastic_ros.model.sweep.SweepPrediction` to the
   message's fields, or None when it is not finite (nothing non-finite goes on a topic);
 * :func:`fill` (an rclpy message) and :func:`as_dict` (mcap_ros2's encoder) set them;
@@ -52,10 +53,11 @@ def _speed(config) -> tuple[float, int]:
     return speed, SPEED_UNIT_M_S if config.dimensional else SPEED_UNIT_SPEED_PARAMETER
 
 
-def estimate_fields(e, config=None) -> dict:
-    """FlutterEstimate's fields (no header) of one CycleEstimate, under ``config`` (WingConfig)."""
+def estimate_fields(e, config=None) -> dict | None:
+    """FlutterEstimate's fields (no header) of one CycleEstimate, under ``config`` (WingConfig);
+    None if a value is not finite (an unknown standard error is SE_UNKNOWN instead)."""
     speed, unit = _speed(config)
-    return {
+    fields = {
         "damping_ratio": float(e.zeta),
         "damping_ratio_se": _se(e.zeta_se),
         "frequency": float(e.omega_rad_s),
@@ -70,6 +72,8 @@ def estimate_fields(e, config=None) -> dict:
         "speed_unit": unit,
         "verdict": VERDICT.get(e.verdict, 0),
     }
+    finite = all(math.isfinite(v) for v in fields.values() if isinstance(v, float))
+    return fields if finite else None
 
 
 def prediction_fields(pred, latest_speed: float, config=None) -> dict | None:

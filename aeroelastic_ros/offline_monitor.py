@@ -125,7 +125,8 @@ class OfflineMonitor:
         for e in estimates:
             ns = round(e.t * 1e9)
             fields = fm.estimate_fields(e, self.core.config)
-            self._write(topics.ESTIMATE, ns, fm.as_dict(fields, ns, fm.ESTIMATE_FRAME))
+            if fields is not None:
+                self._write(topics.ESTIMATE, ns, fm.as_dict(fields, ns, fm.ESTIMATE_FRAME))
         self._identify([done])
         for state in changes:
             self.publish_diagnostics(state)

@@ -62,6 +62,8 @@ def test_estimate_maps_zeta_omega_amplitude_and_round_trips_cdr():
     assert (section["speed"], section["speed_unit"]) == (1.2, fm.SPEED_UNIT_SPEED_PARAMETER)
     assert fm.estimate_fields(cycle(), None)["speed_unit"] == fm.SPEED_UNIT_UNKNOWN
     assert all(math.isfinite(v) for v in section.values() if isinstance(v, float))
+    assert fm.estimate_fields(cycle(amplitude=math.nan), DIMENSIONAL) is None
+    assert fm.estimate_fields(cycle(omega_mean_rad_s=math.nan), None)["frequency_mean"] == 0.0
 
 
 def prediction(zw: Prediction, damping: Prediction) -> SweepPrediction:

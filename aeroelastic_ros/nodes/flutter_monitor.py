@@ -105,9 +105,10 @@ class FlutterMonitor(AeroNode):
             self.core.on_joint_states(self.take(self.joint_sub))
         estimates, changes, done = self.core.on_phase(self.take(self.phase_sub))
         for e in estimates:
-            fields = fm.estimate_fields(e, self.core.config)
-            m = fm.fill(FlutterEstimate(), fields, round(e.t * 1e9), fm.ESTIMATE_FRAME)
-            self.pub_est.publish(m)
+            fields = fm.estimate_fields(e, self.core.config)  # None: not finite, not sent
+            if fields is not None:
+                m = fm.fill(FlutterEstimate(), fields, round(e.t * 1e9), fm.ESTIMATE_FRAME)
+                self.pub_est.publish(m)
         self._submit([done])
         self._report_steps()
         while self.core.errors:
