@@ -24,7 +24,7 @@ float64 damping_ratio             # zeta (-), fitted over the sliding window of 
 float64 damping_ratio_se          # its standard error (-); SE_UNKNOWN if not known
 float64 frequency                 # omega, damped angular frequency of this cycle (rad/s)
 float64 frequency_se              # its standard error (rad/s); SE_UNKNOWN if not known
-float64 frequency_mean            # mean damped angular frequency over the sliding window (rad/s)
+float64 frequency_mean            # mean damped angular frequency over the sliding window (rad/s); 0 while not known
 float64 amplitude                 # amplitude of xi = h/b at the cycle's centre (-)
 float64 amplitude_se              # its standard error (-); SE_UNKNOWN if not known
 float64 period                    # damped period of this cycle (s)
