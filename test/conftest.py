@@ -30,6 +30,7 @@ DDS_MODULES = frozenset({
     "test_colcon", "test_ctrl_c", "test_flight_test", "test_flight_test_lco",
     "test_flutter_monitor_node",
     "test_instrument_dds", "test_launcher", "test_no_arguments", "test_offline_live",
+    "test_msgs",
     "test_pulse_injector", "test_recorder", "test_recorder_sim_time", "test_replay",
     "test_rerun_bridge", "test_robustness_config", "test_robustness_events",
     "test_robustness_exposure", "test_robustness_faults", "test_robustness_flood",
