@@ -14,6 +14,18 @@ from aeroelastic_ros.nodes import event_intake
 from aeroelastic_ros.nodes.event_intake import BUFFERED, GLOBAL_SENDERS, EventIntake, TokenBucket
 
 RATE = 20.0
+ATTACKS = [  # docs/robustness.md (test_robustness_table.py): attack, count tried, before, now
+    (f"valid events, each from a new id prefix: {BUFFERED + 1} one-message senders into the "
+     "intake's buffer, then served", 1,
+     "IndexError: pop from an empty deque at nodes/event_intake.py:140, exit 1 (2 of 2 over DDS)",
+     "the evicted sender's emptied queue leaves the buffer; all 10,000 held served; held = sum "
+     "of the queues (a length index finds the longest queue in O(1))", "test_robustness_intake"),
+    ("10,000 events in 10 s, every one a new sender, four id shapes", 4,
+     "7,210 accepted in about 40 s (the per-sender limit bypassed)",
+     f"accepted ≤ {GLOBAL_SENDERS} × max_events_per_s per second + its 1 s burst (the global "
+     "budget beside the per-sender one); their refusals answered within a global budget too",
+     "test_robustness_intake"),
+]  # fmt: skip
 
 
 def _intake(rate: float = RATE) -> EventIntake:

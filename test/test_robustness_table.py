@@ -100,6 +100,15 @@ def numerics_rows():
     return rows
 
 
+ROUND3 = ("test_robustness_intake", "test_robustness_files", "test_robustness_early_signals",
+          "test_robustness_bags")  # fmt: skip
+
+
+def round3_rows():
+    """Issue 19's attacks, from the ATTACKS lists of the modules that test them."""
+    return [list(a) for name in ROUND3 for a in importlib.import_module(name).ATTACKS]
+
+
 def every_test_rows():
     """One row per test function of every robustness module (first docstring line, xfail)."""
     rows = []
@@ -130,6 +139,9 @@ def render() -> str:
     lines += _table(["case", "payload", "what happened"], event_rows())
     lines += ["### Numerics (test_robustness_numerics.py)", ""]
     lines += _table(["case", "run", "what happened"], numerics_rows())
+    lines += ["### Issue 19's attacks, round 3", ""]
+    lines += ["Baseline: what the issue 19 attack run saw before the change.", ""]
+    lines += _table(["attack", "count tried", "before (issue 19)", "now", "test"], round3_rows())
     lines += ["### Every robustness test", ""]
     lines += _table(["file", "test", "what it checks", "status"], every_test_rows())
     lines.append(END)

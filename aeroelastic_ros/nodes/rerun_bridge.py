@@ -71,6 +71,7 @@ class RerunBridge(AeroNode):
         self._proc = open_sink(self.rec, self.mode, bp, url=p["url"], rrd_path=rrd, port=p["port"])
         self.where = {"save": rrd, "grpc": p["url"]}.get(self.mode, f"127.0.0.1:{p['port']}")
         self.logged: dict[str, int] = {}
+        self.failed = ""  # why the recording's sink failed ('' while it works)
         self._last_flush, self.max_gap_s, self.max_flush_s = None, 0.0, 0.0
         self._last_log = time.monotonic()
         self.counters = {qos.JOINT_STATES: StampCounter(), qos.PHASE: StampCounter()}
@@ -124,7 +125,13 @@ class RerunBridge(AeroNode):
         if self.mode == "save" and not final and t0 - self._last_log < SAVE_PERIOD_S:
             return
         self._last_log = t0
-        for key, n in self.collector.flush(self.rec).items():
+        if self.failed:  # the sink is gone (a full disk): taken and counted, no longer logged
+            return
+        try:
+            flushed = self.collector.flush(self.rec)
+        except (RuntimeError, OSError) as e:
+            return self._sink_failed(e)
+        for key, n in flushed.items():
             self.logged[key] = self.logged.get(key, 0) + n
         self.max_flush_s = max(self.max_flush_s, time.monotonic() - t0)
         while self.collector.errors:
@@ -139,19 +146,38 @@ class RerunBridge(AeroNode):
                       max_flush_ms=round(1e3 * self.max_flush_s))  # fmt: skip
         lost = sum(c.missing for c in self.counters.values())
         level, msg = ("warn", f"{lost} samples lost") if lost else ("ok", "logging")
+        if self.failed:
+            level, msg = "error", f"sink failed: {self.failed}"
         text = f"{msg} ({self.mode}: {self.where})"
         self.publish_status(self.status("logging", level, text, values))
+
+    def _sink_failed(self, e: Exception) -> None:
+        """One ERROR line (and status) when the recording's sink fails, e.g. rerun's file writer
+        on a full disk ("File-writer thread shut down prematurely"); the node runs on and exits
+        1 at its stop, as the recorder does, instead of a traceback."""
+        if self.failed:
+            return
+        self.failed = " ".join(str(e).split()) or type(e).__name__
+        where = f" ({self.where})" if self.mode == "save" else ""
+        self.get_logger().error(f"cannot write the recording{where}: {self.failed}; "
+                                "no longer logging (disk full?)")  # fmt: skip
+        self.publish_status(self.status("logging", "error", f"sink failed: {self.failed}", {}))
 
     def close(self) -> None:
         """Log what is still queued and close the recording (the .rrd gets its footer)."""
         self.flush(final=True)
-        close_sink(self.rec, self._proc, self.mode)
+        try:
+            close_sink(self.rec, self._proc, self.mode)
+        except (RuntimeError, OSError) as e:
+            self._sink_failed(e)
 
 
 def main(args=None) -> int:
-    """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0); bad input exits 2
-    with one line on stderr."""
-    return runner.run_node("rerun_bridge", args, RerunBridge, on_stop=RerunBridge.close)[0]
+    """Console script ``rerun_bridge``: run until SIGINT/SIGTERM (exit 0; 1 when the recording
+    could not be written, e.g. a full disk, said in one ERROR line); bad input exits 2 with one
+    line on stderr."""
+    return runner.run_node("rerun_bridge", args, RerunBridge, on_stop=RerunBridge.close,
+                           exit_code=lambda node: 1 if node.failed else 0)[0]  # fmt: skip
 
 
 if __name__ == "__main__":
