@@ -108,6 +108,10 @@ def stop_local(proc: subprocess.Popen) -> None:
             proc.wait()
 
 
+MIN_FREE_BYTES = 1 << 20  # rerun 0.41's save() blocks in native code, deaf to SIGINT, when the
+# disk is full before its blueprint is written (a 64 KiB tmpfs: still there 40 s after SIGINT)
+
+
 def open_sink(
     rec: rr.RecordingStream,
     mode: str,
@@ -126,6 +130,11 @@ def open_sink(
         folder = os.path.dirname(os.path.abspath(rrd_path))
         if not os.path.isdir(folder):
             raise ValueError(f"rrd_path {rrd_path!r}: folder {folder!r} does not exist")
+        st = os.statvfs(folder)
+        if st.f_bavail * st.f_frsize < MIN_FREE_BYTES:  # rerun's save() then blocks for good
+            raise ValueError(f"rrd_path {rrd_path!r}: {st.f_bavail * st.f_frsize} bytes free in "
+                             f"{folder!r}, less than the {MIN_FREE_BYTES} a recording needs "
+                             "to start")  # fmt: skip
         rec.save(rrd_path, default_blueprint=blueprint)
         return None
     if mode == "grpc":
