@@ -37,6 +37,7 @@ DDS_MODULES = frozenset({
     "test_robustness_startup", "test_robustness_stop", "test_run_arguments",
     "test_simulator_node", "test_telemetry_cdr", "test_two_wings",
     "test_robustness_files", "test_robustness_early_signals", "test_robustness_bags",
+    "test_robustness_bridge_disk",
 })  # fmt: skip
 _absent = sorted(m for m in DDS_MODULES if not os.path.isfile(f"{ROOT}/test/{m}.py"))
 assert not _absent, f"conftest.DDS_MODULES names modules that do not exist: {_absent}"

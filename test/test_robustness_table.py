@@ -101,7 +101,7 @@ def numerics_rows():
 
 
 ROUND3 = ("test_robustness_intake", "test_robustness_files", "test_robustness_early_signals",
-          "test_robustness_bags")  # fmt: skip
+          "test_robustness_bags", "test_robustness_bridge_disk")  # fmt: skip
 
 
 def round3_rows():
