@@ -2,7 +2,8 @@
 (``mount -t tmpfs``, run as root here; skipped with the reason where mount is refused).
 
 * filled while the bridge saves into it beside a running simulator (a filler file takes the
-  rest): our one ERROR line naming the file, no traceback, exit 1 at SIGINT (as the recorder);
+  rest): at SIGINT our one ERROR line naming the file, no traceback, exit 1 (as the recorder;
+  rerun's logging calls do not fail on a dead file writer, only the stop's flush does);
   before: ``RuntimeError: File-writer thread shut down prematurely`` traceback on stop, exit 1.
 * already (almost) full at start: refused in one line, exit 2; before: rerun's ``save()`` blocked
   in native code, deaf to SIGINT (still running 40 s after it on a full 64 KiB tmpfs).
@@ -24,8 +25,9 @@ BIN = Path(sys.executable).parent
 ATTACKS = [  # docs/robustness.md (test_robustness_table.py): attack, count tried, before, now
     ("the rerun bridge saving to a 2 MiB tmpfs filled while it runs, then SIGINT", 1,
      "'RuntimeError: File-writer thread shut down prematurely' traceback on stop, exit 1",
-     "one ERROR line ('cannot write the recording (FILE): ...; no longer logging'), an ERROR "
-     "status, no traceback, exit 1 at the stop (rerun's own log lines beside it)",
+     "at the stop one ERROR line ('cannot write the recording (FILE): File-writer thread shut "
+     "down prematurely ...'), no traceback, exit 1 (rerun's own 'No space left' lines beside "
+     "it; the .rrd has no footer)",
      "test_robustness_bridge_disk"),
     ("the bridge started to save into a folder with less than 1 MiB free", 1,
      "blocked in rerun's save(), deaf to SIGINT (40 s)", "refused: exit 2, one line",
@@ -82,9 +84,10 @@ def test_a_disk_that_fills_while_the_bridge_saves_is_one_error_line(tmpfs, tmp_p
                     f.flush()
             except OSError:
                 pass
-        assert _wait(lambda: "cannot write the recording" in err.read_text(), 60), err.read_text()[
-            -3000:
-        ]
+        # rerun's own line says the disk is full; its logging calls do not fail, only the flush
+        # at the stop does (so the bridge says it then)
+        assert _wait(lambda: "No space left" in err.read_text(), 60), err.read_text()[-3000:]
+        time.sleep(6.0)  # one more of the bridge's loggings into the dead sink (SAVE_PERIOD_S)
         br.send_signal(signal.SIGINT)
         rc = br.wait(timeout=60)
     finally:
