@@ -97,6 +97,16 @@ def child_env(env=None, domain: int | None = None) -> dict:
     return env
 
 
+def _ours(exe: str) -> bool:
+    """Whether ``exe`` is one of our console scripts (it imports the entry point, which unblocks
+    the stop signals): any other program would stay deaf to them, so it starts unmasked."""
+    try:
+        with open(exe, "rb") as f:
+            return b"aeroelastic_ros.nodes.entry" in f.read(4096)
+    except OSError:
+        return False
+
+
 class Launch:
     """Running children; :meth:`stop` ends them all, :meth:`alive` tells if all still run."""
 
@@ -128,7 +138,7 @@ class Launch:
         # own handlers are in, so a stop that lands in the interpreter's start-up (before any
         # code of ours runs; "Fatal Python error: init_import_site" from a KeyboardInterrupt)
         # is taken by those handlers instead.
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS if _ours(cmd[0]) else set())
         try:
             proc = subprocess.Popen(
                 cmd,
