@@ -193,7 +193,8 @@ def test_bridge_refuses_bad_parameters_in_one_line(tmp_path, ros_env):
     line = refused(["--params-file", str(cfg), *save], ros_env)
     assert "unknown parameter 'colour'" in line and f"{cfg}:6" in line
     cfg.write_text("rerun_bridge:\n  ros__parameters:\n    port: [9876\n")  # broken YAML
-    assert "[line 3: port: [9876]" in refused(["--params-file", str(cfg), *save], ros_env)
+    line = refused(["--params-file", str(cfg), *save], ros_env)  # ours, before rcl sees it
+    assert f"{cfg}:4: broken YAML" in line, line  # (libyaml marks the stream end)
     assert not out.exists()
 
 
