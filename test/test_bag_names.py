@@ -94,9 +94,13 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
             assert p.poll() is None, p.out[-3000:]
         for ns, p in runs.items():  # and the bridge logging
             wait_for(lambda p=p: "logging to rerun" in p.out or p.poll() is not None, 120, ns)
-        # a few seconds of flight in each; the simulator's flutter worker imports scipy in its
-        # first seconds, and a SIGINT then is the robustness suite's case, not this one's
-        time.sleep(15.0)
+        # samples flowing into every bag (a publisher seen is not yet a sample: the simulator
+        # holds sim time until its followers match), then a few more seconds of flight
+        for pattern in ("bags/*_left/*.mcap", "bags/*_right/*.mcap", "flight/*.mcap",
+                        "flight-2/*.mcap"):  # fmt: skip
+            wait_for(lambda pat=pattern: any(f.stat().st_size > 200_000
+                                             for f in tmp_path.glob(pat)), 300, pattern)  # fmt: skip
+        time.sleep(5.0)
         for p in every.values():
             p.p.send_signal(signal.SIGINT)
         for ns, p in every.items():
