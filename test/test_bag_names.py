@@ -98,8 +98,11 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
         # holds sim time until its followers match), then a few more seconds of flight
         for pattern in ("bags/*_left/*.mcap", "bags/*_right/*.mcap", "flight/*.mcap",
                         "flight-2/*.mcap"):  # fmt: skip
-            wait_for(lambda pat=pattern: any(f.stat().st_size > 200_000
-                                             for f in tmp_path.glob(pat)), 300, pattern)  # fmt: skip
+            wait_for(
+                lambda pat=pattern: any(f.stat().st_size > 200_000 for f in tmp_path.glob(pat)),
+                300,
+                pattern,
+            )
         time.sleep(5.0)
         for p in every.values():
             p.p.send_signal(signal.SIGINT)

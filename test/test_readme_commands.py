@@ -96,14 +96,16 @@ def test_a_documented_command_runs(folder, command):
         p = subprocess.Popen(argv, cwd=tmp, env=env, stdout=f, stderr=subprocess.STDOUT,
                              stdin=subprocess.DEVNULL)  # fmt: skip
     try:
-        flying = re.compile(r"recording /(\w+/)?wing/joint_states")  # the simulator's samples
-        wait_for(
-            lambda: flying.search(log.read_text()) or p.poll() is not None,
-            300,
-            lambda: f"{command}: the recorder on the wing: {log.read_text()[-2000:]}",
-        )
+        before = set(tmp.glob("bags/*/*.mcap"))
+
+        def flying():  # samples in a new bag (the recorder flushes a chunk every 0.5 s)
+            return p.poll() is not None or any(
+                f.stat().st_size > 200_000 for f in set(tmp.glob("bags/*/*.mcap")) - before
+            )
+
+        wait_for(flying, 300, lambda: f"{command}: samples in its bag: {log.read_text()[-2000:]}")
         assert p.poll() is None, log.read_text()[-3000:]
-        time.sleep(15.0)  # past the flutter worker's first seconds (its scipy import)
+        time.sleep(5.0)  # a few seconds of flight
         assert p.poll() is None, log.read_text()[-3000:]
         p.send_signal(signal.SIGINT)
         rc = p.wait(timeout=120)
