@@ -66,8 +66,12 @@ def _complete(bag, since_ns, epoch_ns=None):
             # log_time is the recorder's node clock at the take (made non-decreasing): on a
             # quiet machine within 0.1 s of the /clock it records; at load 65 its executor was
             # up to 26 s late and a few log times 2.4 s ahead. Sim time, counted from E.
-            assert len(lags) > 10 and max(abs(x) for x in lags) < 60e9, lags
-            assert sorted(abs(x) for x in lags)[len(lags) // 2] < 2e9, lags
+            # /clock is best effort (as the simulator offers it): at load 60 between 0 and 8 of
+            # them reached a recorder in a run, so the channel is required, not a count
+            assert clock, topics
+            if lags:
+                assert max(abs(x) for x in lags) < 60e9, lags
+                assert sorted(abs(x) for x in lags)[len(lags) // 2] < 2e9, lags
     assert n == meta["message_count"] > 0, (bag, n, meta["message_count"])
     return n, topics
 
