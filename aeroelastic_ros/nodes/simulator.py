@@ -80,7 +80,9 @@ class Simulator(AeroNode):
             for t, name in zip((JointState, PointStamped, Vector3Stamped, WrenchStamped),
                                qos.TELEMETRY_TOPICS, strict=True)
         ]  # fmt: skip
-        self.pub_gust = self.create_publisher(Vector3Stamped, qos.GUST, tq)  # while turbulent
+        self.pub_gust = None  # wing/gust: created when turbulence is first on (none in still air)
+        if self.core.gust_on:
+            self.pub_gust = self.create_publisher(Vector3Stamped, qos.GUST, tq)
         self.pub_config = self.create_publisher(String, qos.CONFIG, qos.LATCHED)
         self.pub_fb = self.create_publisher(String, qos.FEEDBACK, qos.EVENTS)
         self.pub_clock = (
@@ -193,7 +195,7 @@ class Simulator(AeroNode):
     def _publish_sample(self, ns: int, y, gust: bytes | None = None) -> None:
         for pub, data in zip(self.telemetry_pubs, self.core.telemetry(ns, y), strict=True):
             pub.publish(data)
-        if gust is not None:
+        if gust is not None and self.pub_gust is not None:
             self.pub_gust.publish(gust)
         self._publish_clock(ns)
 
@@ -238,6 +240,8 @@ class Simulator(AeroNode):
                 self.intake.set_rate(values["max_events_per_s"])
         if any(k in values for k in TURBULENCE_KEYS):  # from the next sample on
             turb = turbulence_of({**self.p, **values})
+            if turb.kind != "none" and self.pub_gust is None:
+                self.pub_gust = self.create_publisher(Vector3Stamped, qos.GUST, qos.TELEMETRY)
             with self.lock:
                 self.core.set_turbulence(turb)
             self.get_logger().info(f"turbulence: {turb.kind}" + (
