@@ -124,9 +124,11 @@ def test_a_refused_decay_is_flown_again_and_the_summary_says_why(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-4000:]
     (row,) = json.loads((tmp_path / "r.json").read_text())["steps"]
-    # the watchdog's reason; on a machine so busy that the monitor lost samples of the decay,
-    # the refusal for those comes first (both ask for the test point again)
-    why = re.compile(r"identification abandoned after 0\.5 s of CPU \(worker restarted\)|"
+    # the watchdog's reason (its CPU allowance, or 10x it of wall time on a machine so busy that
+    # the worker got less); where the monitor lost samples of the decay, the refusal for those
+    # comes first (both ask for the test point again)
+    why = re.compile(r"identification abandoned after (0\.5 s of CPU|[\d.]+ s) \(worker "
+                     r"restarted\)|"
                      r"insufficient data: \d+ of \d+ samples lost in the decay window; repeat "
                      r"the test point")  # fmt: skip
     assert len(row["repeats"]) == 1 and why.fullmatch(row["repeats"][0]), row  # flown twice
