@@ -260,7 +260,8 @@ def fly(setup: FlightSetup, duration_s: float, bag: str, *, prefix: str = "fly-"
 class ProgressBar:
     """``fly: [#####     ] 52 %  312.0 / 600.0 s`` on a terminal's stderr, ten times a second."""
 
-    def __init__(self, end_k: int, dt_ns: int, stream=sys.stderr):
+    def __init__(self, end_k: int, dt_ns: int, stream=None):
+        stream = stream or sys.stderr  # the stderr of now, not of the import (tests swap it)
         self.end_k, self.dt, self.stream, self.last = end_k, dt_ns / 1e9, stream, 0.0
         self.on = stream.isatty()
 
