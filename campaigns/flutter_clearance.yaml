@@ -8,4 +8,4 @@ settings:
 cases:
   product:
     mass_per_length: {from: 30.0, to: 42.0, n: 7}
-    GJ: {from: 0.8e6, to: 1.2e6, n: 7}
+    torsional_stiffness: {from: 0.8e6, to: 1.2e6, n: 7}

@@ -22,6 +22,6 @@ cases:
     seed: 2026
     scatter:
       mass_per_length: {normal: [35.71, 1.0]}    # kg/m
-      GJ: {normal: [0.987e+6, 0.03e+6]}          # N·m²
+      torsional_stiffness: {normal: [0.987e+6, 0.03e+6]}          # N·m²
       speed_m_s: {uniform: [60.0, 110.0]}
       pulse.amplitude: {uniform: [0.005, 0.03]}

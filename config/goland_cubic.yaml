@@ -13,8 +13,8 @@
     cg_chord: 0.43
     mass_per_length: 35.71
     inertia_per_length: 8.64
-    EI: 9.77e+6
-    GJ: 0.987e+6
+    bending_stiffness: 9.77e+6    # EI, N·m²
+    torsional_stiffness: 0.987e+6 # GJ, N·m²
     air_density: 1.225
     speed_m_s: 100.0             # U∞, m/s (below flutter)
     sweep_deg: 0.0

@@ -142,4 +142,5 @@ def test_strict_types_refuse_integers_in_float_arrays_as_rcl_does():
 def test_missing_names_take_the_table_defaults():
     p = check_params({})
     assert p.schedule == () and p.period_s == SPECS["period_s"].default
-    assert p.send_ahead_s == 1.0 and p.demand == EventSpec("blast", 1.0, 15.0, 1.0)
+    # the safe embedded default, config/default.yaml's 0.02 (1.0 hit the amplitude limit)
+    assert p.send_ahead_s == 1.0 and p.demand == EventSpec("blast", 0.02, 15.0, 1.0)

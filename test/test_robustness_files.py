@@ -75,8 +75,8 @@ FILES = {
         GOLAND.replace("speed_m_s: 120.0", "speed_m_s: 1e-300"),
         ["'speed (derived)'", "[0.001, 100]"],
     ),
-    "EI: 1e-300": (
-        GOLAND.replace("EI: 9.77e6", "EI: 1e-300"),
+    "bending_stiffness: 1e-300": (
+        GOLAND.replace("bending_stiffness: 9.77e6", "bending_stiffness: 1e-300"),
         ["'frequency_ratio (derived)'", "[0.001, 20]"],
     ),
     "lift_slope: 1e-300": (
@@ -214,3 +214,11 @@ def test_the_shipped_configs_pass_the_checks():
 
     for p in sorted(CONFIG.glob("*.yaml")):
         assert check_file(str(p)), p
+
+
+def test_every_edited_case_differs_from_the_file_it_edits():
+    """A ``replace`` whose pattern is no longer in the shipped file (a renamed key) would leave
+    the good file as the 'bad' case: the refusal tests would then fail for the wrong reason."""
+    for label, (text, _) in FILES.items():
+        if isinstance(text, str):
+            assert text not in (DEFAULT, GOLAND), label

@@ -317,6 +317,8 @@ def test_view_refuses_bad_input_and_writes_nothing(tmp_path, capsys):
     assert "not an MCAP file" in capsys.readouterr().err
     other = tmp_path / "other.mcap"
     write_bag(other, [])
-    assert view.main([str(other), "-o", str(out)]) == 1
+    assert (
+        view.main([str(other), "-o", str(out)]) == 2
+    )  # bad input, as docs/robustness.md says for view
     assert "none of the topics" in capsys.readouterr().err
     assert not out.exists() and not (tmp_path / "x.rrd.part").exists()

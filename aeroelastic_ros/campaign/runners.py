@@ -192,9 +192,9 @@ def run_flight(job: dict, params: dict) -> dict:
     pk = _Peaks()
 
     class Flight(_Flight):
-        def samples(self, stamps, y, first_k):
+        def samples(self, stamps, y, first_k, w_g=None):
             pk.add(y, stamps / 1e9)
-            super().samples(stamps, y, first_k)
+            super().samples(stamps, y, first_k, w_g)
 
     keep = job.get("bags")
     tmp = None if keep else tempfile.mkdtemp(prefix="campaign-")
