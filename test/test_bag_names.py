@@ -121,7 +121,10 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
     finally:
         for p in every.values():
             p.kill()
-    bags = sorted(d.name for d in (tmp_path / "bags").iterdir() if d.is_dir())
+    bags = sorted(
+        (d.name for d in (tmp_path / "bags").iterdir() if d.is_dir()),
+        key=lambda n: n.rsplit("_", 1)[-1],
+    )  # left, right (their seconds may differ)
     assert len(bags) == 2 and bags[0].endswith("Z_left") and bags[1].endswith("Z_right"), bags
     for name, ns in zip(bags, ("left", "right"), strict=True):
         _, topics = _complete(tmp_path / "bags" / name, since, _epoch(runs[ns].out))
@@ -136,6 +139,9 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
     assert owners == {"n1", "n2"}
     taken = [p for p in named.values() if "already exists (not overwritten)" in p.out]
     assert len(taken) == 1, [p.out[-2000:] for p in named.values()]
-    rrds = sorted(p.name for p in (tmp_path / "bags").glob("rerun-*.rrd"))
+    rrds = sorted(
+        (p.name for p in (tmp_path / "bags").glob("rerun-*.rrd")),
+        key=lambda n: n.rsplit("_", 1)[-1],
+    )
     assert len(rrds) == 2 and rrds[0].endswith("Z_left.rrd") and rrds[1].endswith("Z_right.rrd")
     assert all((tmp_path / "bags" / r).stat().st_size > 0 for r in rrds)
