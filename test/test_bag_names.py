@@ -89,12 +89,7 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
     runs = {ns: Proc("aeroelastic-ros", ["run", "--namespace", ns, *args], env, tmp_path / "logs",
                      f"-{ns}", cwd=tmp_path)
             for ns in ("left", "right")}  # fmt: skip
-    # and a third with the name it is given, twice: the second takes 'flight-2'
-    lean = ["--viewer", "none", "--nodes", "simulator,recorder", "--rate-factor", "1"]
-    named = {k: Proc("aeroelastic-ros", ["run", "--namespace", k, "--bag", "flight", *lean], env,
-                     tmp_path / "logs", f"-{k}", cwd=tmp_path)
-             for k in ("n1", "n2")}  # fmt: skip
-    every = {**runs, **named}
+    every = runs
     try:
         for ns, p in every.items():
             wait_for(lambda p=p, ns=ns: f"recording /{ns}/wing/joint_states" in p.out
@@ -104,8 +99,7 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
             wait_for(lambda p=p: "logging to rerun" in p.out or p.poll() is not None, 120, ns)
         # samples flowing into every bag (a publisher seen is not yet a sample: the simulator
         # holds sim time until its followers match), then a few more seconds of flight
-        for pattern in ("bags/*_left/*.mcap", "bags/*_right/*.mcap", "flight/*.mcap",
-                        "flight-2/*.mcap"):  # fmt: skip
+        for pattern in ("bags/*_left/*.mcap", "bags/*_right/*.mcap"):
             wait_for(
                 lambda pat=pattern: any(f.stat().st_size > 200_000 for f in tmp_path.glob(pat)),
                 300,
@@ -114,10 +108,10 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
         time.sleep(5.0)
         for p in every.values():
             p.p.send_signal(signal.SIGINT)
-        for ns, p in every.items():
+        for p in every.values():
             assert p.p.wait(90) == 128 + signal.SIGINT, p.out[-3000:]
             assert "all stopped cleanly" in p.out, p.out[-3000:]
-            assert ns in ("n1", "n2") or "already exists" not in p.out, p.out[-3000:]
+            assert "already exists" not in p.out, p.out[-3000:]
     finally:
         for p in every.values():
             p.kill()
@@ -130,18 +124,42 @@ def test_two_wings_from_one_folder_give_two_complete_bags(tmp_path):
         _, topics = _complete(tmp_path / "bags" / name, since, _epoch(runs[ns].out))
         assert f"/{ns}/wing/joint_states" in topics and f"/{ns}/clock" in topics, topics
         assert not [t for t in topics if t.startswith("/" + ({"left", "right"} - {ns}).pop())]
-    flights = sorted(d.name for d in tmp_path.iterdir() if d.name.startswith("flight"))
-    assert flights == ["flight", "flight-2"], flights
-    owners = set()
-    for name in flights:
-        _, topics = _complete(tmp_path / name, since)
-        owners |= {t.split("/")[1] for t in topics if t.endswith("/wing/joint_states")}
-    assert owners == {"n1", "n2"}
-    taken = [p for p in named.values() if "already exists (not overwritten)" in p.out]
-    assert len(taken) == 1, [p.out[-2000:] for p in named.values()]
     rrds = sorted(
         (p.name for p in (tmp_path / "bags").glob("rerun-*.rrd")),
         key=lambda n: n.rsplit("_", 1)[-1],
     )
     assert len(rrds) == 2 and rrds[0].endswith("Z_left.rrd") and rrds[1].endswith("Z_right.rrd")
     assert all((tmp_path / "bags" / r).stat().st_size > 0 for r in rrds)
+
+
+def test_a_bag_name_that_is_taken_gets_a_suffix_and_the_recorder_runs_on(tmp_path):
+    """Two recorders given one --bag name (as ros2 bag record -o): the second records into
+    'flight-2' and says so; neither exits for the name. (Recorders only: two more wings at 1 kHz
+    beside the two-wing test would load a 2-core machine past what the recorders keep up with.)
+    """
+    since = time.time_ns()
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+    lean = ["--viewer", "none", "--nodes", "recorder"]
+    named = {k: Proc("aeroelastic-ros", ["run", "--namespace", k, "--bag", "flight", *lean], env,
+                     tmp_path / "logs", f"-{k}", cwd=tmp_path)
+             for k in ("n1", "n2")}  # fmt: skip
+    try:
+        for k, p in named.items():
+            wait_for(lambda p=p: "recording /diagnostics" in p.out or p.poll() is not None, 120,
+                     f"{k}'s recorder")  # fmt: skip
+            assert p.poll() is None, p.out[-3000:]
+        time.sleep(5.0)  # the length of the recording: each bag gets the ~1 Hz /diagnostics
+        for p in named.values():
+            p.p.send_signal(signal.SIGINT)
+        for p in named.values():
+            assert p.p.wait(90) == 128 + signal.SIGINT, p.out[-3000:]
+            assert "all stopped cleanly" in p.out, p.out[-3000:]
+    finally:
+        for p in named.values():
+            p.kill()
+    flights = sorted(d.name for d in tmp_path.iterdir() if d.name.startswith("flight"))
+    assert flights == ["flight", "flight-2"], flights
+    for name in flights:
+        _complete(tmp_path / name, since)
+    taken = [p for p in named.values() if "already exists (not overwritten)" in p.out]
+    assert len(taken) == 1, [p.out[-2000:] for p in named.values()]
