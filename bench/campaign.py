@@ -43,7 +43,7 @@ cases:
     seed: 18
     scatter:
       speed_m_s: {{uniform: [60.0, 110.0]}}
-      GJ: {{normal: [0.987e+6, 0.03e+6]}}
+      torsional_stiffness: {{normal: [0.987e+6, 0.03e+6]}}
 """
 
 
