@@ -34,13 +34,19 @@ def shown(tool: str) -> list[str]:
     their comments, in order, each once."""
     out = []
     for path in DOCS:
-        fenced = False
+        fenced, held = False, ""
         for line in path.read_text().splitlines():
             if line.lstrip().startswith("```"):
-                fenced = not fenced
+                fenced, held = not fenced, ""
                 continue
-            text = line.strip()
-            if fenced and text.startswith(tool + " "):
+            text = held + line.strip()
+            held = ""
+            if fenced and text.endswith("\\"):  # continued on the next line
+                held = text[:-1]
+                continue
+            words = text.split()
+            output = len(words) > 1 and words[1].endswith(":")  # "tool cmd: error: ..." printed
+            if fenced and text.startswith(tool + " ") and not output:
                 text = text.split("  #")[0].split(" # ")[0].strip()
                 out.append(text)
     return list(dict.fromkeys(out))
@@ -52,9 +58,11 @@ ROS2 = shown("ros2")
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
-    """A user's folder (no bags/ yet): config/, my_events.yaml, bags/run from a short flight."""
+    """A user's folder (no bags/ yet): config/, campaigns/, my_events.yaml, bags/run from a short
+    flight."""
     tmp = tmp_path_factory.mktemp("readme")
     (tmp / "config").symlink_to(ROOT / "config")
+    (tmp / "campaigns").symlink_to(ROOT / "campaigns")
     text = (ROOT / "config" / "default.yaml").read_text()
     section = text[text.index("/**/pulse_injector:") :].split("\n/**/flutter_monitor:")[0]
     (tmp / "my_events.yaml").write_text(section + "\n")

@@ -22,8 +22,6 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 
-import yaml
-
 from ..contracts import KINDS, LIMITS
 from ..model.params import SPECS as WING_SPECS
 from ..model.params import Spec
@@ -241,15 +239,12 @@ def _config(path: str, spec_dir: str, cfg) -> tuple[str, dict, str]:
 
 def load(path: str) -> Campaign:
     """Read and check the campaign file ``path``."""
-    from ..model.config import _Loader  # 9.77e6 is a float, as in the params files
+    from ..model.config import ConfigError, load_yaml  # 9.77e6 a float, as in params files
 
     try:
-        with open(path, encoding="utf-8") as f:
-            doc = yaml.load(f, Loader=_Loader)
-    except OSError as e:
-        raise SpecError(f"{path}: {e.strerror or e}") from None
-    except yaml.YAMLError as e:
-        raise SpecError(f"{path}: not YAML: {str(e).splitlines()[0]}") from None
+        doc = load_yaml(path)  # the params files' reader: regular file, size cap, no aliases
+    except ConfigError as e:
+        raise SpecError(str(e)) from None
     if not isinstance(doc, dict):
         raise SpecError(f"{path}: expected a mapping with keys {', '.join(TOP)}")
     for k in doc:

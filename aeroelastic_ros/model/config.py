@@ -145,6 +145,13 @@ def _compose(path: str):
     return root, data
 
 
+def load_yaml(path: str):
+    """The data of a YAML file read as a params file is (:func:`_compose`: a regular UTF-8 file
+    of at most :data:`MAX_FILE_BYTES`, no aliases, bounded nesting, plain data only), or
+    ConfigError in one line. For the package's other YAML inputs (campaign files)."""
+    return _compose(path)[1]
+
+
 def check_file(path: str) -> bool:
     """ConfigError in one line unless ``path`` is a params file that can be read and parsed
     (regular, small, UTF-8, YAML, no alias, bounded nesting), before rcl sees it: rcl's own
@@ -270,6 +277,7 @@ __all__ = [
     "ConfigError",
     "read_bytes",
     "read_text",
+    "load_yaml",
     "check_file",
     "read_sections",
     "param_lines",
