@@ -92,9 +92,10 @@ def map_timing(root: str, smoke: bool) -> dict:
 
 
 def _archive(root: str, commit: str, into: str) -> bool:
-    """The package as of ``commit``, extracted into ``into``; False if git cannot."""
+    """The package and its config/ as of ``commit``, extracted into ``into``; False if git
+    cannot."""
     try:
-        tar = subprocess.run(["git", "-C", root, "archive", commit, "aeroelastic_ros"],
+        tar = subprocess.run(["git", "-C", root, "archive", commit, "aeroelastic_ros", "config"],
                              capture_output=True, check=True).stdout  # fmt: skip
         subprocess.run(["tar", "-x", "-C", into], input=tar, check=True)
     except (OSError, subprocess.CalledProcessError):
@@ -115,7 +116,10 @@ def startup(root: str, smoke: bool) -> dict:
         for _ in range(reps):
             runs["after"].append(cli(root, root, *argv))
             if old:
-                runs["before"].append(cli(tmp, root, *argv))
+                # that tree's own config: a parameter renamed since is unknown to it
+                runs["before"].append(
+                    cli(tmp, root, *argv[:1], tmp + "/config/goland.yaml", *argv[2:])
+                )
             runs["floor"].append(_process(floor, root))
     out: dict = {"repeats": reps, "before_commit": BEFORE if old else None}
     for k, v in runs.items():

@@ -299,7 +299,7 @@ def test_blast_matches_batch_and_bad_input_is_refused(run_sim, config_dir):
             (150.0, "speed"),  # out of the declared range
             (float("nan"), "speed"),
             ("fast", "type"),
-            (0.0, "parameter 'speed' = 0.0 is invalid"),  # open end: the model's reason
+            (0.0, "out of range"),  # below the declared [0.001, 100]: finite numerics
         ):
             (res,) = pr.result(pr.params.set_parameters([Parameter("speed", value=value)])).results
             assert res.successful is False and words in res.reason, (value, res.reason)
