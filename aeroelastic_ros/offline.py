@@ -132,11 +132,8 @@ def load_setup(config: str, schedule: str) -> FlightSetup:
     sim = {}
     for name in _SIM_KEYS:
         spec, v = NODE_SPECS[name], values.get(name, NODE_SPECS[name].default)
-        if spec.kind == "bool" and not isinstance(v, bool):
-            raise ConfigError(_where(config, lines, f"parameter '{name}' = {v!r} is invalid: "
-                                     "allowed true, false", [name]))  # fmt: skip
         try:
-            sim[name] = v if spec.kind == "bool" else spec.check(v)
+            sim[name] = spec.check(v)
         except ValueError as e:
             raise ConfigError(_where(config, lines, str(e), [name])) from None
     if not set(_names("pulse_injector")) & set(read_sections(schedule)[0]):

@@ -104,12 +104,7 @@ def check_value(name: str, value):
         if spec.kind != "int" or name == "seed":
             raise ValueError(f"'{name}': '@seed' stands only for an integer parameter")
         return value
-    if spec.kind == "bool":
-        if not isinstance(value, bool):
-            raise ValueError(f"parameter '{name}' = {value!r} is invalid: allowed true, false")
-        return value
-    v = spec.check(value)
-    return v
+    return spec.check(value)
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ class Spec:
     """One parameter: its kind, allowed range (open or closed ends), default and meaning."""
 
     name: str
-    kind: str  # "float", "int", "choice", "lift_slope"
+    kind: str  # "float", "int", "bool", "choice", "lift_slope" (arrays, str: ros_params.check)
     description: str
     unit: str = "-"
     lo: float | None = None
@@ -65,6 +65,8 @@ class Spec:
     embedded: Any = None  # its value in the embedded default wing, where that differs
 
     def range_text(self) -> str:
+        if self.kind == "bool":
+            return "true, false"
         if self.kind == "choice":
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind == "lift_slope":
@@ -82,6 +84,10 @@ class Spec:
             msg = f"parameter '{self.name}' = {value!r} is invalid{extra}: allowed {rng}"
             return ValueError(msg)
 
+        if self.kind == "bool":
+            if not isinstance(value, bool):
+                raise bad()
+            return value
         if self.kind == "choice":
             if isinstance(value, bool) or value not in self.choices:
                 raise bad()

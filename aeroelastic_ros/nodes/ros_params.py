@@ -31,10 +31,6 @@ WING_DYNAMIC = ("speed", "speed_m_s", "sweep_deg")
 
 def check(spec: Spec, value: Any) -> Any:
     """The value in canonical type, or ValueError with the one-line reason."""
-    if spec.kind == "bool":
-        if not isinstance(value, bool):
-            raise ValueError(f"parameter '{spec.name}' = {value!r} is invalid: allowed true, false")
-        return value
     if spec.kind == "str":
         if not isinstance(value, str):
             raise ValueError(f"parameter '{spec.name}' = {value!r} is invalid: expected a string")
