@@ -34,6 +34,20 @@ SIM_COLUMNS = ("tau", "xi", "alpha", "xi_dot", "alpha_dot", "N", "l_a", "m_a")
 PULSES = ("blast", "sonic_boom", "gust_1cos", "gust_sharp", "gust_traveling")
 
 
+# model.turbulence's SEVERITIES and KINDS (less 'none'), spelled here so that parsing the command
+# line imports no numpy (test_turbulence checks that they agree)
+TURBULENCE_PRESETS = ("light", "moderate", "severe")
+TURBULENCE_KINDS = ("dryden", "von_karman")
+
+
+def add_turbulence_options(p: argparse.ArgumentParser, help: str) -> None:
+    """``--turbulence PRESET`` (help ``help``), ``--turbulence-kind`` and ``--turbulence-seed``,
+    as ``fly`` and ``flight-test`` take them."""
+    p.add_argument("--turbulence", choices=TURBULENCE_PRESETS, default=None, help=help)
+    p.add_argument("--turbulence-kind", choices=TURBULENCE_KINDS, default="dryden")
+    p.add_argument("--turbulence-seed", type=int, default=None, help="default: the config's")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, like every other refusal
         print(f"{self.prog}: error: {message}", file=sys.stderr)
@@ -303,14 +317,7 @@ def parser() -> argparse.ArgumentParser:
     y.add_argument("--monitor", action="store_true", help="the flutter monitor's outputs too")
     y.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     y.add_argument("--id-prefix", default="fly-", help="event ids: PREFIX0001, PREFIX0002 ...")
-    y.add_argument(
-        "--turbulence",
-        choices=("light", "moderate", "severe"),
-        default=None,
-        help="MIL-F-8785C turbulence of this intensity (else the config's)",
-    )
-    y.add_argument("--turbulence-kind", choices=("dryden", "von_karman"), default="dryden")
-    y.add_argument("--turbulence-seed", type=int, default=None, help="default: the config's")
+    add_turbulence_options(y, "MIL-F-8785C turbulence of this intensity (else the config's)")
     y.set_defaults(func=cmd_fly)
 
     for name, (module, hlp) in DELEGATES.items():

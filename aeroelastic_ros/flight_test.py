@@ -21,6 +21,7 @@ import threading
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
+from .cli import add_turbulence_options
 from .flight_report import instrument_health, summary, summary_document
 from .model.verdicts import UNDETERMINED
 
@@ -102,14 +103,8 @@ def _parse(argv):
     p.add_argument("--domain", type=int, default=None, help="ROS_DOMAIN_ID (default: private)")
     p.add_argument("--summary-json", default=None, metavar="FILE",
                    help="also write the summary as JSON (default bags/<run>.json)")  # fmt: skip
-    p.add_argument(
-        "--turbulence",
-        choices=("light", "moderate", "severe"),
-        default=None,
-        help="fly in MIL-F-8785C turbulence of this intensity (docs/turbulence.md)",
-    )
-    p.add_argument("--turbulence-kind", choices=("dryden", "von_karman"), default="dryden")
-    p.add_argument("--turbulence-seed", type=int, default=None, help="default: the config's")
+    add_turbulence_options(p, "fly in MIL-F-8785C turbulence of this intensity "
+                           "(docs/turbulence.md)")  # fmt: skip
     a = p.parse_args(argv)
     if a.fractions is None:
         a.fractions = ",".join(str(f) for f in LADDERS[a.ladder])

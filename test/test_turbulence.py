@@ -191,3 +191,11 @@ def test_intensity_and_switch_while_running():
     core.set_turbulence(Turbulence())  # off: still air, no gust messages
     core.advance()
     assert not core.gust_on and core.w_g == 0.0
+
+
+def test_the_command_line_offers_the_models_presets_and_kinds():
+    from aeroelastic_ros import cli
+    from aeroelastic_ros.model import turbulence
+
+    assert cli.TURBULENCE_PRESETS == turbulence.SEVERITIES
+    assert cli.TURBULENCE_KINDS == tuple(k for k in turbulence.KINDS if k != "none")
