@@ -62,7 +62,7 @@ def folder(tmp_path_factory):
     flight."""
     tmp = tmp_path_factory.mktemp("readme")
     (tmp / "config").symlink_to(ROOT / "config")
-    (tmp / "campaigns").symlink_to(ROOT / "campaigns")
+    shutil.copytree(ROOT / "campaigns", tmp / "campaigns")  # a campaign writes beside its file
     text = (ROOT / "config" / "default.yaml").read_text()
     section = text[text.index("/**/pulse_injector:") :].split("\n/**/flutter_monitor:")[0]
     (tmp / "my_events.yaml").write_text(section + "\n")
